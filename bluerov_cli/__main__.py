@@ -1,0 +1,3 @@
+from bluerov_cli.cli import main
+
+main()

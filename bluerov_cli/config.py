@@ -1,0 +1,489 @@
+"""TOML files to validated frozen dataclasses, and back.
+
+Every file is checked on load: unknown keys, wrong types, missing values and out-of-range numbers
+raise :class:`~bluerov_cli.errors.ConfigError` naming the file and the dotted key. Paths inside a
+file are relative to that file.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import tomli_w
+
+from bluerov_cli import AXES
+from bluerov_cli.environment import NOISE_LEVELS, CurrentModel
+from bluerov_cli.errors import ConfigError
+from bluerov_cli.pid import GainSet, PIDGains
+from bluerov_cli.simulate import Scenario
+from bluerov_cli.vehicle import WATER_DENSITY_KG_M3, Vehicle
+
+CONTROL_MODES = ("fixed", "tuned")
+ANTI_WINDUP = ("none", "clamp")
+LINEARISATIONS = ("operating-point", "still-water")
+
+
+# ----------------------------------------------------------------------------------------------
+# Reading and checking
+
+
+def read_toml(path) -> dict:
+    """Parse a TOML file, turning every failure into a one-line :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise ConfigError(path, None, "file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(path, None, "is a directory, not a file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, None, f"TOML syntax error: {exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(path, None, "not a UTF-8 text file") from None
+
+
+class Table:
+    """A TOML table being read: typed getters that name the file and key on failure."""
+
+    def __init__(self, data: dict, path, prefix: str = ""):
+        if not isinstance(data, dict):
+            raise ConfigError(path, prefix or None, "must be a table")
+        self.data = data
+        self.path = Path(path)
+        self.prefix = prefix
+        self._used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.prefix}.{name}" if self.prefix else name
+
+    def error(self, name: str, message: str) -> ConfigError:
+        return ConfigError(self.path, self.key(name), message)
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def _get(self, name, default, required):
+        self._used.add(name)
+        if name in self.data:
+            return self.data[name]
+        if required:
+            raise self.error(name, "missing value")
+        return default
+
+    def number(self, name, default=None, *, required=False, minimum=None, positive=False,
+               maximum=None) -> float:
+        value = self._get(name, default, required)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(name, f"must be a number, got {type(value).__name__} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(name, f"must be finite, got {value}")
+        if positive and value <= 0:
+            raise self.error(name, f"must be positive, got {value:g}")
+        if minimum is not None and value < minimum:
+            raise self.error(name, f"must be at least {minimum:g}, got {value:g}")
+        if maximum is not None and value > maximum:
+            raise self.error(name, f"must be at most {maximum:g}, got {value:g}")
+        return value
+
+    def integer(self, name, default=None, *, required=False, minimum=None) -> int:
+        value = self._get(name, default, required)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(name, f"must be an integer, got {type(value).__name__} {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(name, f"must be at least {minimum}, got {value}")
+        return value
+
+    def string(self, name, default=None, *, required=False, choices=None) -> str:
+        value = self._get(name, default, required)
+        if value is None:
+            return None
+        if not isinstance(value, str):
+            raise self.error(name, f"must be a string, got {type(value).__name__} {value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(name, f"must be one of {', '.join(choices)}; got {value!r}")
+        return value
+
+    def vector(self, name, default=None, *, required=False, length=3, minimum=None):
+        value = self._get(name, default, required)
+        if value is None:
+            return None
+        if not isinstance(value, list) or len(value) != length:
+            raise self.error(name, f"must be a list of {length} numbers, got {value!r}")
+        out = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, int | float):
+                raise self.error(name, f"must hold numbers only, got {item!r}")
+            item = float(item)
+            if not math.isfinite(item):
+                raise self.error(name, f"must hold finite numbers, got {item}")
+            if minimum is not None and item < minimum:
+                raise self.error(name, f"values must be at least {minimum:g}, got {item:g}")
+            out.append(item)
+        return tuple(out)
+
+    def path_value(self, name, default=None, *, required=False) -> Path | None:
+        """A path relative to this file, resolved; the file must exist."""
+        value = self.string(name, default, required=required)
+        if value is None:
+            return None
+        resolved = (self.path.parent / value).resolve()
+        if not resolved.is_file():
+            raise self.error(name, f"file not found: {value}")
+        return resolved
+
+    def table(self, name, *, required=False) -> Table:
+        value = self._get(name, {}, required)
+        if not isinstance(value, dict):
+            raise self.error(name, f"must be a table, got {type(value).__name__}")
+        return Table(value, self.path, self.key(name))
+
+    def raw(self, name, default=None):
+        return self._get(name, default, False)
+
+    def finish(self) -> None:
+        """Refuse keys nobody asked for: they are typos more often than not."""
+        unknown = [k for k in self.data if k not in self._used]
+        if unknown:
+            raise self.error(unknown[0], "unknown key")
+
+
+# ----------------------------------------------------------------------------------------------
+# Vehicles
+
+
+def load_vehicle(path) -> Vehicle:
+    """Read a vehicle file (see ``configs/vehicles/bluerov2-paper.toml``)."""
+    top = Table(read_toml(path), path)
+    name = top.string("name", Path(path).stem)
+    mass = top.number("mass_kg", required=True, positive=True)
+    inertia = top.number("yaw_inertia_kg_m2", required=True, positive=True)
+    added = top.table("added_mass", required=True)
+    added_mass = (added.number("surge_kg", required=True, minimum=0),
+                  added.number("sway_kg", required=True, minimum=0),
+                  added.number("yaw_kg_m2", required=True, minimum=0))
+    added.finish()
+    damping = top.table("damping", required=True)
+    linear = damping.vector("linear", [0.0, 0.0, 0.0], minimum=0)
+    if damping.has("quadratic"):
+        quadratic = damping.vector("quadratic", minimum=0)
+        for conflicting in ("drag_coefficient", "areas_m2", "water_density_kg_m3"):
+            if damping.has(conflicting):
+                raise damping.error(conflicting, "give either quadratic or the drag parameters")
+    else:
+        rho = damping.number("water_density_kg_m3", WATER_DENSITY_KG_M3, positive=True)
+        cd = damping.number("drag_coefficient", required=True, minimum=0)
+        areas = damping.vector("areas_m2", required=True, minimum=0)
+        quadratic = tuple(0.5 * rho * cd * a for a in areas)
+    damping.finish()
+    propulsion = top.table("propulsion", required=True)
+    cutoff = propulsion.number("lowpass_cutoff_hz", required=True, positive=True)
+    force = propulsion.number("force_limit_n", required=True, positive=True)
+    moment = propulsion.number("moment_limit_nm", required=True, positive=True)
+    propulsion.finish()
+    top.raw("description")
+    top.finish()
+    try:
+        return Vehicle(name=name, mass_kg=mass, yaw_inertia_kg_m2=inertia, added_mass=added_mass,
+                       linear_damping=linear, quadratic_damping=quadratic,
+                       lowpass_cutoff_hz=cutoff, thrust_limits=(force, force, moment))
+    except ValueError as exc:
+        raise ConfigError(path, None, str(exc)) from None
+
+
+# ----------------------------------------------------------------------------------------------
+# Gains
+
+
+def load_gains(path) -> GainSet:
+    """Read a gains file: tables ``[surge]``, ``[sway]``, ``[yaw]`` with kp, ki, kd, n."""
+    top = Table(read_toml(path), path)
+    axes = []
+    for axis in AXES:
+        t = top.table(axis, required=True)
+        gains = PIDGains(kp=t.number("kp", required=True), ki=t.number("ki", required=True),
+                         kd=t.number("kd", required=True),
+                         n=t.number("n", required=True, positive=True))
+        for optional in ("bandwidth_rad_s", "phase_margin_deg"):
+            t.number(optional, positive=True)
+        t.finish()
+        axes.append(gains)
+    name = top.string("name", Path(path).stem)
+    provenance = dict(top.table("provenance").data)
+    targets = {axis: {k: top.data[axis][k] for k in ("bandwidth_rad_s", "phase_margin_deg")
+                      if k in top.data[axis]} for axis in AXES}
+    if any(targets.values()):
+        provenance = {**provenance, "targets": targets}
+    top.raw("description")
+    top.finish()
+    return GainSet(*axes, name=name, provenance=provenance)
+
+
+def gains_to_dict(gains: GainSet, *, targets=None, description=None) -> dict:
+    """The TOML document of a gain set (inverse of :func:`load_gains`)."""
+    doc = {"name": gains.name}
+    if description:
+        doc["description"] = description
+    for axis, g in zip(AXES, gains.axes):
+        doc[axis] = {"kp": g.kp, "ki": g.ki, "kd": g.kd, "n": g.n}
+        if targets and axis in targets:
+            doc[axis].update(targets[axis])
+    provenance = {k: v for k, v in gains.provenance.items() if k != "targets"}
+    if provenance:
+        doc["provenance"] = provenance
+    return doc
+
+
+# ----------------------------------------------------------------------------------------------
+# Cases
+
+
+@dataclass(frozen=True)
+class Case:
+    """A case file, resolved: everything needed to build its scenarios.
+
+    Attributes
+    ----------
+    name : str
+        Case name (the file stem unless given).
+    path : Path
+        Where it was read from.
+    vehicle : Vehicle
+    vehicle_path : Path
+    current : CurrentModel
+    noise_level : str
+        ``off``, ``lv1``, ``lv2`` or ``custom``.
+    noise_sigma : tuple of float
+        [m, m, rad].
+    control_mode : str
+        ``fixed`` or ``tuned``.
+    gains : GainSet
+        The gains file's gains (for ``tuned`` cases, the base gains to re-tune from).
+    gains_path : Path
+    base_case_path : Path or None
+        ``tuned``: the case whose bandwidth and phase margin the re-tuning restores.
+    linearisation : str
+        ``operating-point`` or ``still-water``.
+    anti_windup : str
+        ``none`` or ``clamp``.
+    setpoint : tuple of float
+        [m, m, rad].
+    initial_state : tuple of float
+        [m, m, rad, m/s, m/s, rad/s].
+    duration_s, dt_s, record_interval_s : float
+        [s].
+    seed : int
+    samples : int
+        Monte Carlo samples.
+    description : str
+    """
+
+    name: str
+    path: Path
+    vehicle: Vehicle
+    vehicle_path: Path
+    current: CurrentModel
+    noise_level: str
+    noise_sigma: tuple
+    control_mode: str
+    gains: GainSet
+    gains_path: Path
+    base_case_path: Path | None
+    linearisation: str
+    anti_windup: str
+    setpoint: tuple
+    initial_state: tuple
+    duration_s: float
+    dt_s: float
+    record_interval_s: float
+    seed: int
+    samples: int
+    description: str = ""
+    extra: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def with_overrides(self, **changes) -> Case:
+        """A copy with some fields replaced (command-line overrides), re-validated."""
+        case = replace(self, **{k: v for k, v in changes.items() if v is not None})
+        _check_run_settings(case)
+        return case
+
+    def run_gains(self) -> GainSet:
+        """The gains this case runs with: its gains file for ``fixed`` cases; ``tuned`` cases
+        re-tune them to the base case's bandwidth and phase margin on their own plant."""
+        if self.control_mode == "fixed":
+            return self.gains
+        from bluerov_cli.tuning import retune_case
+
+        return retune_case(self)
+
+    def scenarios(self, gains: GainSet | None = None, *, first_index: int = 0) -> list[Scenario]:
+        """One scenario per Monte Carlo sample, with stream indices from ``first_index``."""
+        gains = self.gains if gains is None else gains
+        return [Scenario(name=self.name, vehicle=self.vehicle, gains=gains, current=self.current,
+                         noise_sigma=self.noise_sigma, setpoint=self.setpoint,
+                         initial_state=self.initial_state, duration_s=self.duration_s,
+                         dt_s=self.dt_s, record_interval_s=self.record_interval_s,
+                         seed=self.seed, index=first_index + k, sample=k,
+                         anti_windup=self.anti_windup == "clamp")
+                for k in range(self.samples)]
+
+    def to_dict(self) -> dict:
+        """The case as a TOML document with every default filled in (for manifests)."""
+        sp, x0 = self.setpoint, self.initial_state
+        control = {"mode": self.control_mode, "gains": str(self.gains_path),
+                   "anti_windup": self.anti_windup, "linearisation": self.linearisation}
+        if self.base_case_path is not None:
+            control["base_case"] = str(self.base_case_path)
+        noise = ({"sigma": list(self.noise_sigma)} if self.noise_level == "custom"
+                 else {"level": self.noise_level})
+        return {
+            "name": self.name, "description": self.description,
+            "vehicle": str(self.vehicle_path),
+            "current": {"speed_mps": self.current.speed_mps,
+                        "heading_deg": self.current.heading_deg, "cv": self.current.cv,
+                        "correlation_time_s": self.current.correlation_time_s},
+            "noise": noise,
+            "control": control,
+            "setpoint": {"x_m": sp[0], "y_m": sp[1], "heading_deg": math.degrees(sp[2])},
+            "initial": {"x_m": x0[0], "y_m": x0[1], "heading_deg": math.degrees(x0[2]),
+                        "u_mps": x0[3], "v_mps": x0[4], "r_deg_s": math.degrees(x0[5])},
+            "simulation": {"duration_s": self.duration_s, "dt_s": self.dt_s,
+                           "record_interval_s": self.record_interval_s, "seed": self.seed,
+                           "samples": self.samples},
+        }
+
+
+def _check_run_settings(case: Case) -> None:
+    where = case.path
+    if not (math.isfinite(case.duration_s) and case.duration_s > 0):
+        raise ConfigError(where, "simulation.duration_s", f"must be positive, got {case.duration_s}")
+    if not (math.isfinite(case.dt_s) and case.dt_s > 0):
+        raise ConfigError(where, "simulation.dt_s", f"must be positive, got {case.dt_s}")
+    if case.dt_s > case.duration_s:
+        raise ConfigError(where, "simulation.dt_s", "must not exceed the duration")
+    if case.record_interval_s < case.dt_s:
+        raise ConfigError(where, "simulation.record_interval_s", "must be at least dt_s")
+    if case.samples < 1:
+        raise ConfigError(where, "simulation.samples", f"must be at least 1, got {case.samples}")
+    if case.seed < 0:
+        raise ConfigError(where, "simulation.seed", f"must not be negative, got {case.seed}")
+
+
+def load_case(path) -> Case:
+    """Read and validate a case file (format: README, "Case files")."""
+    path = Path(path).resolve() if Path(path).exists() else Path(path)
+    top = Table(read_toml(path), path)
+    name = top.string("name", path.stem)
+    description = top.string("description", "")
+    vehicle_path = top.path_value("vehicle", required=True)
+    vehicle = load_vehicle(vehicle_path)
+
+    cur = top.table("current", required=True)
+    current = CurrentModel(
+        speed_mps=cur.number("speed_mps", required=True, minimum=0),
+        heading_deg=cur.number("heading_deg", required=True),
+        cv=cur.number("cv", 0.0, minimum=0),
+        correlation_time_s=cur.number("correlation_time_s", 30.0, positive=True))
+    cur.finish()
+
+    noise = top.table("noise")
+    if noise.has("sigma") and noise.has("level"):
+        raise noise.error("sigma", "give either level or sigma, not both")
+    if noise.has("sigma"):
+        level, sigma = "custom", noise.vector("sigma", minimum=0)
+    else:
+        level = noise.string("level", "off", choices=tuple(NOISE_LEVELS))
+        sigma = NOISE_LEVELS[level]
+    noise.finish()
+
+    control = top.table("control", required=True)
+    mode = control.string("mode", "fixed", choices=CONTROL_MODES)
+    gains_path = control.path_value("gains", required=True)
+    base_case_path = control.path_value("base_case")
+    if base_case_path is not None and mode != "tuned":
+        raise control.error("base_case", "only tuned cases have a base case")
+    linearisation = control.string("linearisation", "operating-point", choices=LINEARISATIONS)
+    anti_windup = control.string("anti_windup", "none", choices=ANTI_WINDUP)
+    control.finish()
+    gains = load_gains(gains_path)
+
+    sp = top.table("setpoint")
+    setpoint = (sp.number("x_m", 1.0), sp.number("y_m", 1.0),
+                math.radians(sp.number("heading_deg", 10.0)))
+    sp.finish()
+    ini = top.table("initial")
+    initial = (ini.number("x_m", 0.0), ini.number("y_m", 0.0),
+               math.radians(ini.number("heading_deg", 0.0)), ini.number("u_mps", 0.0),
+               ini.number("v_mps", 0.0), math.radians(ini.number("r_deg_s", 0.0)))
+    ini.finish()
+
+    sim = top.table("simulation")
+    duration = sim.number("duration_s", 600.0, positive=True)
+    dt = sim.number("dt_s", 0.01, positive=True)
+    record = sim.number("record_interval_s", 0.1, positive=True)
+    seed = sim.integer("seed", 1, minimum=0)
+    samples = sim.integer("samples", 1, minimum=1)
+    sim.finish()
+    top.finish()
+
+    case = Case(name=name, path=path, vehicle=vehicle, vehicle_path=vehicle_path, current=current,
+                noise_level=level, noise_sigma=tuple(sigma), control_mode=mode, gains=gains,
+                gains_path=gains_path, base_case_path=base_case_path,
+                linearisation=linearisation, anti_windup=anti_windup, setpoint=setpoint,
+                initial_state=initial, duration_s=duration, dt_s=dt, record_interval_s=record,
+                seed=seed, samples=samples, description=description)
+    _check_run_settings(case)
+    return case
+
+
+def dump_toml(document: dict) -> str:
+    """Serialise a TOML document (``None`` values dropped, paths as strings)."""
+    return tomli_w.dumps(_clean(document))
+
+
+def _clean(value):
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items() if v is not None}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
+def detect_kind(path) -> str:
+    """Guess what a TOML file is from its top-level keys: vehicle, gains, case, ..."""
+    data = read_toml(path)
+    if "sweep" in data or "cases" in data:
+        return "sweep"
+    if "select" in data or "bounds" in data:
+        return "objective"
+    if all(axis in data for axis in AXES):
+        return "gains"
+    if "mass_kg" in data:
+        return "vehicle"
+    if "current" in data or "control" in data:
+        return "case"
+    raise ConfigError(path, None, "cannot tell what kind of file this is (case, gains, vehicle)")
+
+
+LOADERS = {"vehicle": load_vehicle, "gains": load_gains, "case": load_case}
+"""Loader of each kind of file; later kinds (objectives, sweeps) register here."""
+
+
+def load_any(path):
+    """Load a file of any known kind, for ``bluerov validate``; returns ``(kind, object)``."""
+    kind = detect_kind(path)
+    if kind not in LOADERS:
+        raise ConfigError(path, None, f"{kind} files are not supported by this version")
+    return kind, LOADERS[kind](path)

@@ -1,0 +1,207 @@
+"""Ocean current and measurement noise, with one random stream per scenario.
+
+Current (DESIGN §2): speed ``U_c`` and direction ``beta_c`` (toward which the water flows,
+measured from +x) are independent stationary first-order Gauss-Markov processes with mean
+``mu``, standard deviation ``cv |mu|`` and correlation time ``T_c``, advanced once per step by the
+exact discretisation ``x_{k+1} = mu + a (x_k - mu) + sigma sqrt(1 - a^2) w_k``,
+``a = exp(-dt/T_c)``; the first value is drawn from the stationary law.
+
+Measurement noise (Section 5 of the paper): ``eta_meas = eta + n``, ``n ~ N(0, diag(sigma^2))``,
+drawn once per step and held over it.
+
+Randomness (DESIGN §3): one ``numpy.random.SeedSequence(seed)`` per run; scenario ``k`` uses the
+stream with ``spawn_key=(k,)``, split into a current stream ``(k, 0)`` and a noise stream
+``(k, 1)``. Values are drawn in blocks of a fixed number of steps, scenario by scenario, so a
+scenario's inputs do not depend on the batch it runs in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bluerov_cli.dynamics import StepInputs
+
+NOISE_LEVELS = {
+    "off": (0.0, 0.0, 0.0),
+    "lv1": (0.001, 0.001, 1e-5),  # Section 5, "Level 1" [m, m, rad]
+    "lv2": (0.002, 0.002, 2e-5),  # Section 5, "Level 2"
+}
+"""Measurement-noise standard deviations per level [m, m, rad]."""
+
+BLOCK_STEPS = 1000
+"""Steps of random inputs drawn at a time; fixed so that streams never depend on batch size."""
+
+
+@dataclass(frozen=True)
+class CurrentModel:
+    """Gauss-Markov current of one scenario.
+
+    Parameters
+    ----------
+    speed_mps : float
+        Mean speed ``U_c`` [m/s], not negative.
+    heading_deg : float
+        Mean direction ``beta_c`` toward which the current flows, from +x [deg].
+    cv : float
+        Coefficient of variation [-]: standard deviation over ``|mean|`` of speed and direction.
+    correlation_time_s : float
+        ``T_c`` [s], positive.
+    """
+
+    speed_mps: float
+    heading_deg: float
+    cv: float = 0.0
+    correlation_time_s: float = 30.0
+
+    def __post_init__(self):
+        for name in ("speed_mps", "heading_deg", "cv", "correlation_time_s"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value}")
+            object.__setattr__(self, name, value)
+        if self.speed_mps < 0:
+            raise ValueError(f"speed_mps must not be negative, got {self.speed_mps}")
+        if self.cv < 0:
+            raise ValueError(f"cv must not be negative, got {self.cv}")
+        if self.correlation_time_s <= 0:
+            raise ValueError(f"correlation_time_s must be positive, got {self.correlation_time_s}")
+
+    @property
+    def heading_rad(self) -> float:
+        return math.radians(self.heading_deg)
+
+    @property
+    def is_constant(self) -> bool:
+        return self.cv == 0.0
+
+    @property
+    def mean_velocity(self) -> np.ndarray:
+        """Mean earth-frame current velocity ``U_c (cos beta_c, sin beta_c)`` [m/s]."""
+        return self.speed_mps * np.array([math.cos(self.heading_rad), math.sin(self.heading_rad)])
+
+
+def scenario_streams(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """Current and noise generators of scenario ``index`` of a run seeded with ``seed``."""
+    current, noise = np.random.SeedSequence(seed, spawn_key=(index,)).spawn(2)
+    return np.random.default_rng(current), np.random.default_rng(noise)
+
+
+class BatchEnvironment:
+    """Inputs of a batch of scenarios, produced block by block and held per step.
+
+    Parameters
+    ----------
+    currents : sequence of CurrentModel
+        One per scenario.
+    noise_sigma : numpy.ndarray, shape (3, n)
+        Standard deviations of the measurement noise [m, m, rad].
+    seed : int
+        Seed of the run.
+    indices : sequence of int
+        Global scenario index of each column (its random stream).
+    dt : float
+        Step [s].
+    block_steps : int
+        Steps per block of random draws.
+    """
+
+    def __init__(self, currents, noise_sigma, *, seed, indices, dt, block_steps=BLOCK_STEPS):
+        self.currents = list(currents)
+        n = len(self.currents)
+        self.noise_sigma = np.asarray(noise_sigma, dtype=float).reshape(3, n)
+        self.indices = [int(i) for i in indices]
+        if len(self.indices) != n:
+            raise ValueError("one scenario index per current is needed")
+        self.dt = float(dt)
+        self.block_steps = int(block_steps)
+        self.seed = int(seed)
+        streams = [scenario_streams(self.seed, i) for i in self.indices]
+        self._current_rngs = [s[0] for s in streams]
+        self._noise_rngs = [s[1] for s in streams]
+        self._noisy = np.any(self.noise_sigma > 0, axis=0)
+        self._varying = np.array([not c.is_constant for c in self.currents], dtype=bool)
+
+        mean_speed = np.array([c.speed_mps for c in self.currents])
+        mean_heading = np.array([c.heading_rad for c in self.currents])
+        self._mean = np.stack([mean_speed, mean_heading])  # (2, n)
+        cv = np.array([c.cv for c in self.currents])
+        self._sigma = cv * np.abs(self._mean)  # (2, n)
+        tc = np.array([c.correlation_time_s for c in self.currents])
+        self._a = np.exp(-self.dt / tc)  # (n,)
+        self._innovation_scale = self._sigma * np.sqrt(1.0 - self._a**2)  # (2, n)
+        self._deviation = None  # (2, n): last deviation from the mean of speed and direction
+
+        b = self.block_steps
+        self._block_start = None
+        self._current_x = np.empty((b, n))
+        self._current_y = np.empty((b, n))
+        self._noise = np.zeros((b, 3, n))
+        self._inputs = [StepInputs(self._current_x[j], self._current_y[j], self._noise[j])
+                        for j in range(b)]
+        if not self._varying.any():
+            vx, vy = mean_speed * np.cos(mean_heading), mean_speed * np.sin(mean_heading)
+            self._current_x[:] = vx
+            self._current_y[:] = vy
+
+    def __call__(self, step: int) -> StepInputs:
+        """Inputs held over step ``step`` (from ``t = step dt``); steps are taken in order."""
+        start = step - step % self.block_steps
+        if start != self._block_start:
+            self._fill_block(start)
+        return self._inputs[step - start]
+
+    def _fill_block(self, start: int) -> None:
+        b, n = self.block_steps, len(self.currents)
+        if self._varying.any():
+            self._fill_current(start, b, n)
+        if self._noisy.any():
+            draws = self._draws(self._noise_rngs, self._noisy, b, 3, n)
+            draws *= self.noise_sigma.T[:, None, :]
+            np.copyto(self._noise, draws.transpose(1, 2, 0))
+        self._block_start = start
+
+    @staticmethod
+    def _draws(rngs, columns, b, width, n):
+        """Standard normals of shape (n, b, width), scenario by scenario from its own stream."""
+        draws = np.zeros((n, b, width))
+        for column in np.flatnonzero(columns):
+            rngs[column].standard_normal(out=draws[column])
+        return draws
+
+    def _fill_current(self, start: int, b: int, n: int) -> None:
+        innovations = self._draws(self._current_rngs, self._varying, b, 2, n).transpose(1, 2, 0)
+        deviation = np.empty((b, 2, n))
+        if start == 0:
+            np.multiply(self._sigma, innovations[0], out=deviation[0])  # stationary first value
+        else:
+            np.multiply(self._a, self._deviation, out=deviation[0])
+            deviation[0] += self._innovation_scale * innovations[0]
+        scaled = self._innovation_scale * innovations
+        for j in range(1, b):
+            np.multiply(deviation[j - 1], self._a, out=deviation[j])
+            deviation[j] += scaled[j]
+        self._deviation = deviation[-1].copy()
+        deviation += self._mean
+        speed, heading = deviation[:, 0], deviation[:, 1]
+        np.cos(heading, out=self._current_x)
+        self._current_x *= speed
+        np.sin(heading, out=self._current_y)
+        self._current_y *= speed
+
+    def current_series(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+        """Speed [m/s] and direction [rad] held over each of ``n_steps`` steps, shape (n_steps, n).
+
+        Uses fresh streams, so it does not disturb a run in progress.
+        """
+        twin = BatchEnvironment(self.currents, self.noise_sigma, seed=self.seed,
+                                indices=self.indices, dt=self.dt, block_steps=self.block_steps)
+        vx = np.empty((n_steps, len(self.currents)))
+        vy = np.empty_like(vx)
+        for k in range(n_steps):
+            inputs = twin(k)
+            vx[k] = inputs.current_x
+            vy[k] = inputs.current_y
+        return np.hypot(vx, vy), np.arctan2(vy, vx)

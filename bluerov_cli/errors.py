@@ -1,0 +1,40 @@
+"""Exceptions raised by bluerov; the command line maps them to exit codes."""
+
+
+class BluerovError(Exception):
+    """Base class of every error bluerov raises on purpose."""
+
+
+class ConfigError(BluerovError, ValueError):
+    """A configuration file is missing, malformed or out of range (exit code 2).
+
+    Parameters
+    ----------
+    path : str or os.PathLike or None
+        The file at fault.
+    key : str or None
+        The dotted key at fault, e.g. ``current.speed_mps``.
+    message : str
+        What is wrong, in a few words.
+    """
+
+    def __init__(self, path, key, message):
+        self.path = None if path is None else str(path)
+        self.key = key
+        self.message = message
+        where = self.path or "<input>"
+        if key:
+            where = f"{where}: {key}"
+        super().__init__(f"{where}: {message}")
+
+
+class SimulationError(BluerovError, RuntimeError):
+    """A simulation cannot be run or failed (exit code 1)."""
+
+
+class StabilityError(SimulationError):
+    """The fixed step is outside the RK4 stability region of the fastest linear mode."""
+
+
+class InfeasibleDesign(BluerovError, ValueError):
+    """No PID controller meets the requested bandwidth and phase margin (exit code 1)."""

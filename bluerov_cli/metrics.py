@@ -1,0 +1,463 @@
+"""Performance metrics (Section 3.3 of the paper).
+
+Step metrics work on sampled responses of shape ``(n_samples, n_responses)`` so that one code path
+serves the linear closed-loop step response and the nonlinear trajectories of a batch.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RISE_LIMITS = (0.1, 0.9)
+"""Rise time runs from 10 % to 90 % of the step (Section 3.3)."""
+
+SETTLING_FRACTION = 0.02
+"""The error must stay below 2 % of its peak value (Section 3.3)."""
+
+
+def _first_crossing(t, level, values):
+    """First time each column of ``values`` reaches ``level`` (rising), interpolated.
+
+    ``values`` has shape (n_t, n); returns shape (n,), ``inf`` where the level is never reached.
+    """
+    reached = values >= level
+    first = np.argmax(reached, axis=0)
+    ever = reached[first, np.arange(values.shape[1])]
+    columns = np.arange(values.shape[1])
+    previous = np.maximum(first - 1, 0)
+    v0 = values[previous, columns]
+    v1 = values[first, columns]
+    t0 = t[previous]
+    t1 = t[first]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fraction = np.where(v1 > v0, (level - v0) / (v1 - v0), 0.0)
+    crossing = np.where(first > 0, t0 + np.clip(fraction, 0.0, 1.0) * (t1 - t0), t[0])
+    return np.where(ever, crossing, np.inf)
+
+
+def step_metrics(t, y, final, *, initial=None):
+    """Rise time, settling time and overshoot of sampled step responses.
+
+    Definitions of Section 3.3 of the paper: rise time from 10 % to 90 % of the step, linearly
+    interpolated between samples; settling time the last time the error ``|y - y_final|`` is at or
+    above 2 % of its peak value, interpolated, ``inf`` if it is still above at the end of the
+    record; overshoot ``max(0, (y_max - y_final)/s) * 100`` (eq. 7) for a step of size ``s``.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n_t,)
+        Sample times [s], increasing; the step is applied at ``t[0]``.
+    y : numpy.ndarray, shape (n_t,) or (n_t, n)
+        Responses, one per column [unit of the output].
+    final : float or numpy.ndarray, shape (n,)
+        Final (set-point) value of each response.
+    initial : float or numpy.ndarray, shape (n,), optional
+        Value before the step; ``y[0]`` by default.
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``rise_time_s``, ``settling_time_s``, ``overshoot_pct``, each of shape (n,) (or scalars
+        for a 1-D ``y``). NaN for a zero step or a response that is not finite.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    one_d = y.ndim == 1
+    if one_d:
+        y = y[:, None]
+    n = y.shape[1]
+    final = np.broadcast_to(np.asarray(final, dtype=float), (n,))
+    initial = y[0] if initial is None else np.broadcast_to(np.asarray(initial, dtype=float), (n,))
+    step = final - initial
+    valid = (step != 0) & np.all(np.isfinite(y), axis=0)
+    safe_step = np.where(step != 0, step, 1.0)
+    progress = (y - initial) / safe_step  # 0 at the start, 1 at the set-point
+
+    rise = _first_crossing(t, RISE_LIMITS[1], progress) - _first_crossing(t, RISE_LIMITS[0],
+                                                                            progress)
+
+    error = np.abs(y - final)
+    threshold = SETTLING_FRACTION * np.max(error, axis=0)
+    above = error >= threshold
+    last_above = y.shape[0] - 1 - np.argmax(above[::-1], axis=0)
+    columns = np.arange(n)
+    still_above = last_above == y.shape[0] - 1
+    following = np.minimum(last_above + 1, y.shape[0] - 1)
+    e0 = error[last_above, columns]
+    e1 = error[following, columns]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fraction = np.where(e0 > e1, (e0 - threshold) / (e0 - e1), 0.0)
+    settle = t[last_above] + np.clip(fraction, 0.0, 1.0) * (t[following] - t[last_above]) - t[0]
+    settle = np.where(still_above, np.inf, settle)
+
+    overshoot = np.maximum(0.0, np.max(progress, axis=0) - 1.0) * 100.0
+
+    out = {
+        "rise_time_s": np.where(valid, rise, np.nan),
+        "settling_time_s": np.where(valid, settle, np.nan),
+        "overshoot_pct": np.where(valid, overshoot, np.nan),
+    }
+    if one_d:
+        out = {k: float(v[0]) for k, v in out.items()}
+    return out
+
+
+def tracking_metrics(t, y, setpoint, *, settling_time=None, tail_s=100.0):
+    """Time-domain error metrics of trajectories holding a set-point.
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n_t,)
+        Sample times [s].
+    y : numpy.ndarray, shape (n_t, n)
+        Trajectories [m or rad].
+    setpoint : numpy.ndarray, shape (n,)
+        Set-point of each trajectory.
+    settling_time : numpy.ndarray, shape (n,), optional
+        Settling times [s] after which ``max_error_after_settling`` is taken (NaN if ``inf``).
+    tail_s : float
+        Length of the final window of the RMS error [s].
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        ``iae`` (integral of ``|e|``, trapezoidal [unit s]), ``rms_error_tail`` (RMS error over the
+        last ``tail_s`` seconds [unit]) and, with ``settling_time``, ``max_error_after_settling``.
+    """
+    t = np.asarray(t, dtype=float)
+    error = np.abs(np.asarray(y, dtype=float) - np.asarray(setpoint, dtype=float))
+    out = {"iae": np.trapezoid(error, t, axis=0)}
+    tail = t >= t[-1] - tail_s - 1e-9 * max(1.0, abs(t[-1]))
+    out["rms_error_tail"] = np.sqrt(np.mean(error[tail] ** 2, axis=0))
+    if settling_time is not None:
+        settling_time = np.asarray(settling_time, dtype=float)
+        after = (t - t[0])[:, None] >= settling_time[None, :]
+        masked = np.where(after, error, -np.inf)
+        worst = np.max(masked, axis=0)
+        out["max_error_after_settling"] = np.where(np.isfinite(worst), worst, np.nan)
+    return out
+
+
+def saturation_time(t, command, limit):
+    """Time each command spends at or beyond its saturation limit [s].
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (n_t,)
+        Uniform sample times [s]; each sample stands for one sampling interval.
+    command : numpy.ndarray, shape (n_t, n)
+        Filtered thrust command before saturation [N or N m].
+    limit : float or numpy.ndarray, shape (n,)
+        Symmetric limit [N or N m].
+    """
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    saturated = np.abs(command) >= np.asarray(limit)
+    return np.count_nonzero(saturated[:-1], axis=0) * dt
+
+
+# --- Linear (frequency-domain and closed-loop step) metrics -----------------------------------
+
+_PER_DECADE = 100
+"""Density of the logarithmic frequency sweeps [points per decade]."""
+
+_SWEEP_PAD = 100.0
+"""The sweeps reach this factor below the slowest and above the fastest characteristic frequency."""
+
+
+def _as_siso_tf(system, name="loop"):
+    """A continuous-time SISO LTI system as a :class:`control.TransferFunction`."""
+    import control
+
+    if not isinstance(system, control.LTI):
+        raise ValueError(f"{name} must be a python-control LTI system, got {type(system).__name__}")
+    if not system.issiso():
+        raise ValueError(f"{name} must be SISO, got {system.ninputs} inputs and "
+                         f"{system.noutputs} outputs")
+    if system.isdtime(strict=True):
+        raise ValueError(f"{name} must be continuous-time")
+    tf = control.tf(system)
+    num, den = np.atleast_1d(np.trim_zeros(np.asarray(tf.num[0][0], dtype=float), "f")), \
+        np.atleast_1d(np.trim_zeros(np.asarray(tf.den[0][0], dtype=float), "f"))
+    if len(num) > len(den):
+        raise ValueError(f"{name} must be proper (numerator degree <= denominator degree)")
+    return tf
+
+
+def _tf_response(tf):
+    """``omega -> tf(j omega)`` on arrays, by polynomial evaluation (fast and exact enough)."""
+    num = np.asarray(tf.num[0][0], dtype=float)
+    den = np.asarray(tf.den[0][0], dtype=float)
+
+    def response(omega):
+        s = 1j * np.asarray(omega, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.polyval(num, s) / np.polyval(den, s)
+
+    return response
+
+
+def _characteristic_frequencies(*root_sets):
+    """Moduli and imaginary parts [rad/s] of the non-zero roots, the scales a sweep must cover."""
+    values = []
+    for roots in root_sets:
+        roots = np.asarray(roots, dtype=complex).ravel()
+        roots = roots[np.isfinite(roots)]
+        values.append(np.abs(roots))
+        values.append(np.abs(roots.imag))
+    values = np.concatenate(values) if values else np.zeros(0)
+    return values[values > 1e-12 * max(1.0, float(np.max(values, initial=0.0)))]
+
+
+def _sweep(characteristic, *, pad=_SWEEP_PAD, per_decade=_PER_DECADE):
+    """Logarithmic frequency grid [rad/s] spanning the characteristic frequencies, padded."""
+    characteristic = np.asarray(characteristic, dtype=float)
+    if characteristic.size == 0:
+        characteristic = np.array([1.0])
+    lo = float(np.min(characteristic)) / pad
+    hi = float(np.max(characteristic)) * pad
+    n = int(np.ceil(np.log10(hi / lo) * per_decade)) + 1
+    return np.geomspace(lo, hi, n)
+
+
+def _peak_sensitivity(response, omega, *, n_peaks=3, n_refine=33, levels=3):
+    """Peak ``max |1/(1 + L(j w))|`` and its frequency, from a sweep refined at its local maxima.
+
+    Parameters
+    ----------
+    response : callable
+        ``omega -> L(j omega)`` on arrays.
+    omega : numpy.ndarray
+        Increasing frequency grid [rad/s].
+    n_peaks : int
+        Number of the largest local maxima of the sweep that are refined (a narrow peak can rank
+        below a broad one on a coarse grid).
+    n_refine, levels : int
+        Each refinement level samples ``n_refine`` points between the neighbours of the current
+        best point; ``levels`` such zooms shrink the spacing by about ``(n_refine/2)^levels``.
+
+    Returns
+    -------
+    tuple of float
+        ``(ms, omega_ms)``: peak sensitivity [-] and its frequency [rad/s].
+    """
+
+    def magnitude(w):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            value = np.abs(1.0 / (1.0 + response(w)))
+        return np.where(np.isnan(value), np.inf, value)
+
+    omega = np.asarray(omega, dtype=float)
+    mag = magnitude(omega)
+    padded = np.concatenate(([-np.inf], mag, [-np.inf]))
+    is_peak = (padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
+    peaks = np.flatnonzero(is_peak)
+    peaks = peaks[np.argsort(mag[peaks])[::-1][:n_peaks]]
+    best_value, best_w = float(mag[peaks[0]]), float(omega[peaks[0]])
+    for i in peaks:
+        lo, hi = omega[max(i - 1, 0)], omega[min(i + 1, omega.size - 1)]
+        w_star, value = omega[i], mag[i]
+        for _ in range(levels):
+            if hi <= lo:
+                break
+            local = np.geomspace(lo, hi, n_refine)
+            local_mag = magnitude(local)
+            k = int(np.argmax(local_mag))
+            if local_mag[k] >= value:
+                w_star, value = local[k], local_mag[k]
+            lo, hi = local[max(k - 1, 0)], local[min(k + 1, n_refine - 1)]
+        if value > best_value:
+            best_value, best_w = float(value), float(w_star)
+    return best_value, best_w
+
+
+def loop_margins(loop) -> dict:
+    """Stability margins of an open loop ``L(s)`` (Section 3.3 of the paper, DESIGN §5).
+
+    Crossings are found by :func:`control.stability_margins` with ``returnall=True``.
+
+    Parameters
+    ----------
+    loop : control.LTI
+        Continuous-time SISO open-loop transfer function ``L = C P`` (transfer function or state
+        space).
+
+    Returns
+    -------
+    dict
+        ``gain_margin_db``
+            Smallest factor ``k > 1`` by which the loop gain can grow before the closed loop
+            loses stability, over all phase crossings, in dB ``20 log10 k`` [dB]; ``inf`` if no
+            phase crossing has ``k > 1``. Crossings with ``k < 1`` (gain *reduction* margins of
+            conditionally stable loops) are not gain margins in this sense.
+        ``phase_crossover_rad_s``
+            The phase-crossover frequency of that gain margin [rad/s] (NaN if none).
+        ``phase_margin_deg``
+            The smallest phase margin over all gain crossovers [deg], ``inf`` if ``|L|`` never
+            crosses 1. Each margin is python-control's ``arg L + 180`` wrapped to [-180, 180).
+        ``crossover_rad_s``
+            The gain-crossover frequency of that phase margin [rad/s] (NaN if none), the
+            "bandwidth" of the paper and of MATLAB's PID tuner (the open-loop gain crossover,
+            not the closed-loop -3 dB bandwidth).
+        ``ms``
+            Peak sensitivity ``max_w |1/(1 + L(j w))|`` [-], from a logarithmic sweep over the
+            loop's and the closed loop's characteristic frequencies (padded by 100 on both
+            sides, 100 points per decade) refined at its largest local maxima.
+        ``ms_rad_s``
+            Frequency of the peak sensitivity [rad/s].
+        ``closed_loop_stable``
+            Whether every pole of ``L/(1 + L)`` lies in the open left half-plane.
+    """
+    import control
+
+    tf = _as_siso_tf(loop)
+    gm, pm, _sm, wpc, wgc, wms = (np.atleast_1d(np.asarray(v, dtype=float)) for v in
+                                  control.stability_margins(tf, returnall=True))
+
+    # A gain k = 1/|L(j w_pc)| < 1 only says how far the gain may *drop*; skip those.
+    destabilising = np.flatnonzero(np.isfinite(gm) & (gm > 1.0))
+    if destabilising.size:
+        i = destabilising[np.argmin(gm[destabilising])]
+        gain_margin_db, phase_crossover = 20.0 * np.log10(gm[i]), wpc[i]
+    else:
+        gain_margin_db, phase_crossover = np.inf, np.nan
+
+    if pm.size:
+        j = int(np.argmin(pm))
+        phase_margin, crossover = pm[j], wgc[j]
+    else:
+        phase_margin, crossover = np.inf, np.nan
+
+    closed_poles = control.feedback(tf, 1).poles()
+    stable = bool(np.all(closed_poles.real < 0.0))
+
+    characteristic = _characteristic_frequencies(tf.poles(), tf.zeros(), closed_poles,
+                                                 wgc, wpc, wms)
+    omega = np.union1d(_sweep(characteristic), characteristic)
+    ms, ms_rad_s = _peak_sensitivity(_tf_response(tf), omega)
+
+    return {
+        "gain_margin_db": float(gain_margin_db),
+        "phase_crossover_rad_s": float(phase_crossover),
+        "phase_margin_deg": float(phase_margin),
+        "crossover_rad_s": float(crossover),
+        "ms": float(ms),
+        "ms_rad_s": float(ms_rad_s),
+        "closed_loop_stable": stable,
+    }
+
+
+SETTLED_FRACTION_OF_BAND = 0.1
+"""The automatic record ends once every mode together is below this fraction of the 2 % band."""
+
+T_FINAL_MARGIN = 1.5
+"""The automatic record is this factor longer than the modal settling bound."""
+
+T_FINAL_CAP_RAD = 2000.0
+"""Cap of the automatic record, in radians of the crossover frequency: ``t_final <= 2000/w_c``."""
+
+SAMPLES_PER_RADIAN = 20.0
+"""Automatic sampling: ``dt = 1/(20 w)``, ``w`` the faster of the crossover frequency and the
+oscillation frequency of any mode that matters."""
+
+N_POINTS_RANGE = (1001, 20001)
+"""Bounds of the automatic number of samples."""
+
+
+def _step_horizon(closed_loop, final, crossover):
+    """Automatic record length [s] and sample count of a stable closed loop's step response.
+
+    The step response is ``y(t) = y_final + sum_i c_i exp(p_i t)`` with ``c_i`` the residue of
+    ``T(s)/s`` at the closed-loop pole ``p_i``. The record ends ``T_FINAL_MARGIN`` times after the
+    bound ``sum_i |c_i| exp(Re p_i t)`` has fallen below ``SETTLED_FRACTION_OF_BAND`` of the 2 %
+    settling band, so that the settling time lies inside it; slow poles whose residue is already
+    below that level (near pole-zero cancellations of the integral action) do not lengthen it.
+    """
+    num = np.asarray(closed_loop.num[0][0], dtype=float)
+    den = np.asarray(closed_loop.den[0][0], dtype=float)
+    poles = np.roots(den)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        residues = np.polyval(num, poles) / (poles * np.polyval(np.polyder(den), poles))
+    decay = -poles.real
+    band = SETTLED_FRACTION_OF_BAND * SETTLING_FRACTION * abs(final)
+    share = band / max(len(poles), 1)
+    if np.all(np.isfinite(residues)) and band > 0:
+        amplitude = np.abs(residues)
+        with np.errstate(divide="ignore"):
+            times = np.where(amplitude > share, np.log(amplitude / share) / decay, 0.0)
+        horizon = float(np.max(times, initial=0.0))
+        important = amplitude > share
+    else:
+        # Repeated poles: the residues are undefined; fall back on the slowest pole alone.
+        horizon = 20.0 / float(np.min(decay))
+        important = np.ones(poles.shape, dtype=bool)
+    reference = crossover if np.isfinite(crossover) and crossover > 0 else float(np.min(decay))
+    t_final = min(T_FINAL_MARGIN * horizon, T_FINAL_CAP_RAD / reference)
+    fastest = max(reference, float(np.max(np.abs(poles.imag[important]), initial=0.0)))
+    dt = 1.0 / (SAMPLES_PER_RADIAN * fastest)
+    n_points = int(np.clip(np.ceil(t_final / dt) + 1, *N_POINTS_RANGE))
+    return t_final, n_points
+
+
+def _closed_loop_step_metrics(loop, margins, *, t_final=None, n_points=None):
+    """Step metrics of ``T = L/(1 + L)`` given the already computed ``loop_margins(L)``."""
+    import control
+
+    out = dict(margins)
+    if not margins["closed_loop_stable"]:
+        out.update(rise_time_s=np.nan, settling_time_s=np.nan, overshoot_pct=np.nan,
+                   t_final_s=np.nan)
+        return out
+    closed_loop = control.feedback(loop, 1)
+    final = float(np.real(closed_loop.dcgain()))
+    auto_t, auto_n = _step_horizon(closed_loop, final, margins["crossover_rad_s"])
+    t_final = auto_t if t_final is None else float(t_final)
+    n_points = auto_n if n_points is None else int(n_points)
+    if not (np.isfinite(t_final) and t_final > 0):
+        raise ValueError(f"t_final must be positive, got {t_final}")
+    if n_points < 3:
+        raise ValueError(f"n_points must be at least 3, got {n_points}")
+    t = np.linspace(0.0, t_final, n_points)
+    response = control.step_response(closed_loop, t)
+    y = np.asarray(response.outputs, dtype=float).reshape(-1)
+    out.update(step_metrics(t, y, final, initial=0.0))
+    out["t_final_s"] = t_final
+    return out
+
+
+def linear_step_metrics(plant, gains, *, t_final=None, n_points=None) -> dict:
+    """Linear closed-loop step metrics and loop margins of a PID on a plant (DESIGN §5).
+
+    The loop is ``L = C P`` with ``C`` the PID of ``gains``; the unit step response of
+    ``T = L/(1 + L)`` from :func:`control.step_response` is measured by :func:`step_metrics`
+    (rise 10-90 %, settling at 2 % of the peak error, overshoot of eq. (7)) against the closed
+    loop's steady state ``T(0)`` (1 whenever the loop has integral action).
+
+    Parameters
+    ----------
+    plant : control.LTI
+        Continuous-time SISO plant ``P(s)``, e.g. force [N] to position [m].
+    gains : bluerov_cli.pid.PIDGains
+        The controller.
+    t_final : float, optional
+        Length of the record [s]. By default it is chosen from the closed-loop poles and their
+        residues in the step response: 1.5 times the time after which all modes together are
+        below a tenth of the 2 % settling band (so slow poles that barely show in the response,
+        as near a PID zero, do not stretch it), capped at ``2000/w_c`` with ``w_c`` the gain
+        crossover [rad/s]. A response still outside the band at the end of the record has an
+        infinite settling time.
+    n_points : int, optional
+        Number of uniform samples. By default ``t_final/dt + 1`` with ``dt = 1/(20 w)``, ``w``
+        the faster of ``w_c`` and the oscillation frequency of any visible mode [rad/s], clipped
+        to [1001, 20001].
+
+    Returns
+    -------
+    dict
+        ``rise_time_s`` [s], ``settling_time_s`` [s], ``overshoot_pct`` [%], ``t_final_s``
+        (record length used [s]) and every entry of :func:`loop_margins`. The step metrics are
+        NaN when the closed loop is unstable (``closed_loop_stable`` False).
+    """
+    plant_tf = _as_siso_tf(plant, "plant")
+    loop = gains.transfer_function() * plant_tf
+    return _closed_loop_step_metrics(loop, loop_margins(loop), t_final=t_final,
+                                     n_points=n_points)

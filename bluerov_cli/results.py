@@ -1,0 +1,222 @@
+"""Results folders: atomic CSV writes and ``manifest.toml``.
+
+A run writes into a temporary sibling folder and renames it into place when everything is written,
+so a run that fails midway leaves no half-written file under its final name. Single files are
+written to a temporary name in the same folder and renamed (``os.replace`` is atomic on POSIX).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from contextlib import contextmanager
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bluerov_cli import __version__
+from bluerov_cli.config import dump_toml
+from bluerov_cli.errors import BluerovError
+
+CSV_FLOAT_FORMAT = "%.10g"
+"""Ten significant digits: stable text, far below any physical tolerance."""
+
+
+class ResultsExistError(BluerovError):
+    """The results folder exists and ``--force`` was not given (exit code 2)."""
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_csv(path, frame: pd.DataFrame) -> None:
+    """Write a table as CSV atomically, with a fixed float format so equal runs give equal bytes."""
+    atomic_write_text(path, frame.to_csv(index=False, float_format=CSV_FLOAT_FORMAT,
+                                         lineterminator="\n"))
+
+
+def check_destination(path, *, force: bool) -> Path:
+    """Refuse an existing results folder unless ``force``; returns the folder as a Path."""
+    path = Path(path)
+    if path.exists() and not force:
+        raise ResultsExistError(f"{path}: results folder exists; use --force to replace it")
+    if path.exists() and not path.is_dir():
+        raise ResultsExistError(f"{path}: exists and is not a folder")
+    return path
+
+
+@contextmanager
+def staged_folder(final):
+    """Yield a temporary folder beside ``final``; on success it replaces ``final`` whole.
+
+    On failure the temporary folder is removed and ``final`` is left as it was.
+    """
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial", dir=final.parent))
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    if final.exists():
+        old = final.with_name(f".{final.name}.old")
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(final, old)
+        os.replace(staging, final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(staging, final)
+
+
+def git_revision() -> str:
+    """The package checkout's git revision, with ``+dirty`` for local changes; ``unknown`` if none."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--",
+                                "bluerov_cli", "configs"], capture_output=True, text=True,
+                               timeout=5, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return rev + ("+dirty" if dirty else "")
+
+
+def package_versions() -> dict:
+    """Versions of the packages that shape the numbers."""
+    import control
+    import matplotlib
+    import numpy
+    import scipy
+
+    return {"bluerov-cli": __version__, "python": platform.python_version(),
+            "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "control": control.__version__, "pandas": pd.__version__,
+            "matplotlib": matplotlib.__version__}
+
+
+def manifest(*, command: str, config: dict, seed: int | None, wall_time_s: float,
+             extra: dict | None = None) -> dict:
+    """The ``manifest.toml`` document of a run.
+
+    ``created`` and ``wall_time_s`` describe the run; every other entry is a pure function of the
+    inputs, and the CSV files never contain either.
+    """
+    doc = {
+        "command": command,
+        "argv": sys.argv[1:],
+        "created": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "wall_time_s": round(wall_time_s, 3),
+        "seed": seed,
+        "git_revision": git_revision(),
+        "versions": package_versions(),
+        "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                    "cpus": os.cpu_count()},
+        "config": config,
+    }
+    if extra:
+        doc.update(extra)
+    return doc
+
+
+def write_manifest(folder, document: dict) -> None:
+    atomic_write_text(Path(folder) / "manifest.toml", dump_toml(document))
+
+
+AXIS_UNITS = {"surge": "m", "sway": "m", "yaw": "deg"}
+"""Units of the error metrics per axis in the CSV files (heading errors in degrees)."""
+
+ERROR_METRICS = ("iae", "rms_error_tail", "max_error_after_settling")
+
+
+def metrics_frame(result, *, labels=None) -> pd.DataFrame:
+    """Time-domain metrics of a :class:`~bluerov_cli.simulate.SimulationResult`.
+
+    One row per scenario and axis: identifiers, rise time [s], settling time [s], overshoot [%],
+    IAE [unit s], RMS error over the last 100 s [unit], largest error after settling [unit], time
+    in thrust saturation [s], status and divergence time [s].
+
+    Parameters
+    ----------
+    result : SimulationResult
+    labels : sequence of dict, optional
+        Extra identifying columns per scenario (e.g. objective, sweep parameters), put first.
+    """
+    per_axis = result.axis_metrics()
+    rows = []
+    for c, sc in enumerate(result.scenarios):
+        for axis in per_axis:
+            m = {k: float(v[c]) for k, v in per_axis[axis].items()}
+            if AXIS_UNITS[axis] == "deg":
+                for key in ERROR_METRICS:
+                    m[key] = float(np.degrees(m[key]))
+            row = dict(labels[c]) if labels is not None else {}
+            row.update({"case": sc.name, "scenario": sc.index, "sample": sc.sample,
+                        "seed": sc.seed, "axis": axis, "unit": AXIS_UNITS[axis],
+                        "rise_time_s": m["rise_time_s"], "settling_time_s": m["settling_time_s"],
+                        "overshoot_pct": m["overshoot_pct"], "iae": m["iae"],
+                        "rms_error_last_100s": m["rms_error_tail"],
+                        "max_error_after_settling": m["max_error_after_settling"],
+                        "saturation_time_s": m["saturation_time_s"],
+                        "status": result.status[c],
+                        "diverged_at_s": float(result.diverged_at_s[c])})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def gains_frame(gain_sets: dict) -> pd.DataFrame:
+    """Every gain set used: one row per set and axis (kp, ki, kd, n and provenance)."""
+    rows = []
+    for label, gains in gain_sets.items():
+        for axis in ("surge", "sway", "yaw"):
+            g = gains[axis]
+            rows.append({"gains": label, "axis": axis, "kp": g.kp, "ki": g.ki, "kd": g.kd,
+                         "n": g.n, "source": str(gains.provenance.get("source", ""))})
+    return pd.DataFrame(rows)
+
+
+def timeseries_frame(result, columns=None) -> pd.DataFrame:
+    """Trajectories in long format (one row per scenario and record time), heading in degrees."""
+    frame = result.to_frame(columns)
+    for name in ("psi", "r"):
+        if name in frame:
+            frame[name] = np.degrees(frame[name])
+    return frame.rename(columns={"x": "x_m", "y": "y_m", "psi": "psi_deg", "u": "u_mps",
+                                 "v": "v_mps", "r": "r_deg_s", "tau_f_surge": "tau_surge_n",
+                                 "tau_f_sway": "tau_sway_n", "tau_f_yaw": "tau_yaw_nm"})
+
+
+def write_run(folder, *, result, gain_sets: dict, config: dict, seed, started: float,
+              command: str = "run", timeseries_columns=None) -> pd.DataFrame:
+    """Write metrics.csv, timeseries.csv, gains.csv and manifest.toml of a run into ``folder``.
+
+    Returns the metrics table.
+    """
+    import time
+
+    folder = Path(folder)
+    metrics = metrics_frame(result)
+    atomic_write_csv(folder / "metrics.csv", metrics)
+    atomic_write_csv(folder / "timeseries.csv", timeseries_frame(result, timeseries_columns))
+    atomic_write_csv(folder / "gains.csv", gains_frame(gain_sets))
+    write_manifest(folder, manifest(command=command, config=config, seed=seed,
+                                    wall_time_s=time.perf_counter() - started))
+    return metrics

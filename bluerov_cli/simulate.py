@@ -1,0 +1,284 @@
+"""Scenarios in, batch arrays through one vectorised RK4 run, :class:`SimulationResult` out."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bluerov_cli import AXES
+from bluerov_cli.dynamics import N_STATES, BatchParameters, ClosedLoop
+from bluerov_cli.environment import BatchEnvironment, CurrentModel
+from bluerov_cli.errors import SimulationError, StabilityError
+from bluerov_cli.integrate import RK4_REAL_STABILITY_LIMIT, Recorder, largest_stable_step, rk4
+from bluerov_cli.metrics import saturation_time, step_metrics, tracking_metrics
+from bluerov_cli.pid import GainSet
+from bluerov_cli.vehicle import Vehicle
+
+RECORDED_SIGNALS = {
+    "x": 0, "y": 1, "psi": 2, "u": 3, "v": 4, "r": 5,
+    "tau_f_surge": 12, "tau_f_sway": 13, "tau_f_yaw": 14,
+}
+"""Signals a run can record, with their state row."""
+
+POSITION_SIGNALS = ("x", "y", "psi")
+THRUST_SIGNALS = ("tau_f_surge", "tau_f_sway", "tau_f_yaw")
+METRIC_SIGNALS = POSITION_SIGNALS + THRUST_SIGNALS
+"""The least a run records: enough for every time-domain metric."""
+
+TAIL_S = 100.0
+"""Window of the RMS error at the end of a run [s] (DESIGN §5)."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulation: vehicle, gains, environment, set-point and run settings.
+
+    Parameters
+    ----------
+    name : str
+        Case name.
+    vehicle : Vehicle
+        Vehicle model.
+    gains : GainSet
+        One PID per axis.
+    current : CurrentModel
+        Current process.
+    noise_sigma : tuple of float
+        Measurement-noise standard deviations [m, m, rad].
+    setpoint : tuple of float
+        ``eta_d`` [m, m, rad].
+    initial_state : tuple of float
+        ``(x, y, psi, u, v, r)`` at t = 0 [m, m, rad, m/s, m/s, rad/s]; controller and filter
+        states start at zero.
+    duration_s, dt_s, record_interval_s : float
+        Simulated time, RK4 step and recording interval [s].
+    seed : int
+        Seed of the run the scenario belongs to.
+    index : int
+        Global index of the scenario in its run: its random stream.
+    sample : int
+        Monte Carlo sample number within its case.
+    anti_windup : bool
+        Clamp the integrators.
+    """
+
+    name: str
+    vehicle: Vehicle
+    gains: GainSet
+    current: CurrentModel
+    noise_sigma: tuple = (0.0, 0.0, 0.0)
+    setpoint: tuple = (1.0, 1.0, math.radians(10.0))
+    initial_state: tuple = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    duration_s: float = 600.0
+    dt_s: float = 0.01
+    record_interval_s: float = 0.1
+    seed: int = 0
+    index: int = 0
+    sample: int = 0
+    anti_windup: bool = False
+    labels: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def __post_init__(self):
+        for name in ("duration_s", "dt_s", "record_interval_s"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a positive number, got {value}")
+            object.__setattr__(self, name, value)
+        if len(self.noise_sigma) != 3 or len(self.setpoint) != 3 or len(self.initial_state) != 6:
+            raise ValueError("noise_sigma and setpoint need 3 values, initial_state 6")
+        if self.record_interval_s < self.dt_s:
+            raise ValueError("record_interval_s must be at least dt_s")
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration_s / self.dt_s))
+
+    @property
+    def record_every(self) -> int:
+        return max(1, int(round(self.record_interval_s / self.dt_s)))
+
+
+def check_step_stability(scenarios) -> None:
+    """Refuse a step outside RK4's stability region for the fastest linear mode (DESIGN §3).
+
+    The fastest modes are the derivative filters (``-N``) and the propulsion low-pass
+    (``-w_f``); RK4 needs ``rate * dt < 2.78``.
+
+    Raises
+    ------
+    StabilityError
+        Naming the scenario, the mode and the largest safe step.
+    """
+    for sc in scenarios:
+        modes = {f"{axis} derivative filter N": g.n for axis, g in zip(AXES, sc.gains.axes)}
+        modes["propulsion low-pass w_f"] = sc.vehicle.lowpass_rad_s
+        name, rate = max(modes.items(), key=lambda item: item[1])
+        if rate * sc.dt_s >= RK4_REAL_STABILITY_LIMIT:
+            raise StabilityError(
+                f"scenario {sc.name!r} (sample {sc.sample}): {name} = {rate:g} rad/s with "
+                f"dt = {sc.dt_s:g} s gives N*dt = {rate * sc.dt_s:.3g} >= "
+                f"{RK4_REAL_STABILITY_LIMIT}, outside RK4's stability region; use dt below "
+                f"{largest_stable_step(rate):.4g} s")
+
+
+def batch_parameters(scenarios) -> BatchParameters:
+    """Stack the constants of ``scenarios`` into arrays of shape (3, n)."""
+
+    def column(values):
+        return np.array(values, dtype=float).T
+
+    vehicles = [sc.vehicle for sc in scenarios]
+    gains = np.stack([sc.gains.matrix() for sc in scenarios], axis=-1)  # (4, 3, n)
+    return BatchParameters(
+        inertia=column([v.inertia for v in vehicles]),
+        linear_damping=column([v.linear_damping for v in vehicles]),
+        quadratic_damping=column([v.quadratic_damping for v in vehicles]),
+        lowpass_rad_s=column([[v.lowpass_rad_s] for v in vehicles]),
+        thrust_limits=column([v.thrust_limits for v in vehicles]),
+        kp=gains[0].copy(), ki=gains[1].copy(), kd=gains[2].copy(), n=gains[3].copy(),
+        setpoint=column([sc.setpoint for sc in scenarios]),
+        anti_windup=np.repeat(np.array([[sc.anti_windup for sc in scenarios]]), 3, axis=0),
+    )
+
+
+def initial_states(scenarios) -> np.ndarray:
+    """Batch initial state, shape (15, n): given ``eta``, ``nu``; controller and filters at rest."""
+    x0 = np.zeros((N_STATES, len(scenarios)))
+    x0[:6] = np.array([sc.initial_state for sc in scenarios], dtype=float).T
+    return x0
+
+
+def _common(scenarios, name):
+    values = {getattr(sc, name) for sc in scenarios}
+    if len(values) != 1:
+        raise SimulationError(f"the scenarios of one batch must share {name}; got {sorted(values)}")
+    return values.pop()
+
+
+def simulate(scenarios, *, signals=tuple(RECORDED_SIGNALS), progress=None) -> SimulationResult:
+    """Run a batch of scenarios as one vectorised fixed-step RK4 integration.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        Scenarios sharing duration, step and recording interval.
+    signals : sequence of str
+        Signals to record (keys of :data:`RECORDED_SIGNALS`); those the metrics need are always
+        recorded.
+    progress : callable, optional
+        ``progress(steps_done, n_steps)``.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    scenarios = list(scenarios)
+    if not scenarios:
+        raise SimulationError("no scenarios to simulate")
+    dt = _common(scenarios, "dt_s")
+    _common(scenarios, "duration_s")
+    _common(scenarios, "record_interval_s")
+    seed = _common(scenarios, "seed")
+    check_step_stability(scenarios)
+    signals = tuple(dict.fromkeys(tuple(METRIC_SIGNALS) + tuple(signals)))
+    unknown = [s for s in signals if s not in RECORDED_SIGNALS]
+    if unknown:
+        raise SimulationError(f"unknown signals {unknown}")
+
+    first = scenarios[0]
+    params = batch_parameters(scenarios)
+    environment = BatchEnvironment(
+        [sc.current for sc in scenarios],
+        np.array([sc.noise_sigma for sc in scenarios], dtype=float).T,
+        seed=seed, indices=[sc.index for sc in scenarios], dt=dt)
+    recorder = Recorder(rows=[RECORDED_SIGNALS[s] for s in signals], every=first.record_every,
+                        n_steps=first.n_steps, n_scenarios=len(scenarios))
+    n_steps = first.n_steps
+    report = None if progress is None else (lambda done: progress(done, n_steps))
+    outcome = rk4(ClosedLoop(params), initial_states(scenarios), t0=0.0, dt=dt, n_steps=n_steps,
+                  inputs=environment, recorder=recorder, progress=report)
+    times = np.arange(recorder.n_records) * (first.record_every * dt)
+    return SimulationResult(scenarios=scenarios, time_s=times, signals=signals,
+                            data=recorder.data, diverged_at_s=outcome.diverged_at)
+
+
+@dataclass
+class SimulationResult:
+    """Recorded trajectories of a batch.
+
+    Attributes
+    ----------
+    scenarios : list of Scenario
+        In column order.
+    time_s : numpy.ndarray, shape (n_records,)
+        Record times [s].
+    signals : tuple of str
+        Names of the recorded signals, in the order of ``data``'s second axis.
+    data : numpy.ndarray, shape (n_records, n_signals, n_scenarios)
+        Recorded values [SI units: m, rad, m/s, rad/s, N, N m].
+    diverged_at_s : numpy.ndarray, shape (n_scenarios,)
+        Time the scenario was found non-finite [s], NaN if it never was.
+    """
+
+    scenarios: list
+    time_s: np.ndarray
+    signals: tuple
+    data: np.ndarray
+    diverged_at_s: np.ndarray
+
+    def signal(self, name: str) -> np.ndarray:
+        """One recorded signal, shape (n_records, n_scenarios)."""
+        return self.data[:, self.signals.index(name), :]
+
+    @property
+    def status(self) -> list[str]:
+        return ["diverged" if np.isfinite(t) else "ok" for t in self.diverged_at_s]
+
+    def subset(self, columns) -> SimulationResult:
+        columns = list(columns)
+        return SimulationResult([self.scenarios[c] for c in columns], self.time_s, self.signals,
+                                self.data[:, :, columns], self.diverged_at_s[columns])
+
+    def axis_metrics(self) -> dict[str, dict[str, np.ndarray]]:
+        """Time-domain metrics per axis (DESIGN §5), each an array over scenarios.
+
+        The step runs from the initial state to the set-point; the final value is the set-point.
+        Keys per axis: ``rise_time_s``, ``settling_time_s``, ``overshoot_pct``, ``iae``,
+        ``rms_error_tail``, ``max_error_after_settling``, ``saturation_time_s`` (positions in
+        m and rad; IAE in m s and rad s).
+        """
+        setpoints = np.array([sc.setpoint for sc in self.scenarios], dtype=float).T
+        initial = np.array([sc.initial_state[:3] for sc in self.scenarios], dtype=float).T
+        limits = np.array([sc.vehicle.thrust_limits for sc in self.scenarios], dtype=float).T
+        out = {}
+        for i, axis in enumerate(AXES):
+            y = self.signal(POSITION_SIGNALS[i])
+            step = step_metrics(self.time_s, y, setpoints[i], initial=initial[i])
+            track = tracking_metrics(self.time_s, y, setpoints[i],
+                                     settling_time=step["settling_time_s"], tail_s=TAIL_S)
+            sat = saturation_time(self.time_s, self.signal(THRUST_SIGNALS[i]), limits[i])
+            out[axis] = {**step, **track, "saturation_time_s": sat}
+        return out
+
+    def to_frame(self, columns=None):
+        """Trajectories as a :class:`pandas.DataFrame`, one row per scenario and record time.
+
+        Parameters
+        ----------
+        columns : sequence of int, optional
+            Scenarios to include (all by default).
+        """
+        import pandas as pd
+
+        columns = range(len(self.scenarios)) if columns is None else list(columns)
+        frames = []
+        for c in columns:
+            sc = self.scenarios[c]
+            block = {"case": sc.name, "sample": sc.sample, "scenario": sc.index,
+                     "time_s": self.time_s}
+            for name in self.signals:
+                block[name] = self.signal(name)[:, c]
+            frames.append(pd.DataFrame(block))
+        return pd.concat(frames, ignore_index=True)

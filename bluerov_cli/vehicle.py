@@ -1,0 +1,129 @@
+"""The vehicle: rigid-body and added mass, damping and propulsion limits.
+
+The planar model of eq. (2) of the paper: a diagonal mass matrix (rigid body plus added mass),
+damping ``D_i = -(d_lin_i + d_quad_i |nu_r_i|) nu_r_i`` per axis (eq. 3-5, extended by a linear
+term so that measured coefficients can be described), and symmetric thrust limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+WATER_DENSITY_KG_M3 = 1025.0
+"""Sea-water density [kg/m^3]; the paper does not state rho."""
+
+
+def _check_vector(name: str, values, *, positive: bool) -> tuple[float, float, float]:
+    values = tuple(float(v) for v in values)
+    if len(values) != 3:
+        raise ValueError(f"{name} needs three values (surge, sway, yaw), got {len(values)}")
+    for v in values:
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v}")
+        if positive and v <= 0:
+            raise ValueError(f"{name} must be positive, got {v}")
+        if not positive and v < 0:
+            raise ValueError(f"{name} must not be negative, got {v}")
+    return values
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Planar (surge, sway, yaw) vehicle model, eq. (2) of the paper.
+
+    Parameters
+    ----------
+    name : str
+        Human-readable name.
+    mass_kg : float
+        Rigid-body mass ``m`` [kg].
+    yaw_inertia_kg_m2 : float
+        Rigid-body yaw moment of inertia ``I_z`` [kg m^2].
+    added_mass : tuple of float
+        Added mass in surge and sway [kg] and added yaw inertia [kg m^2].
+    linear_damping : tuple of float
+        ``d_lin`` per axis [N s/m, N s/m, N m s/rad]; zero in the paper.
+    quadratic_damping : tuple of float
+        ``d_quad`` per axis [N s^2/m^2, N s^2/m^2, N m s^2/rad^2]; ``1/2 rho C_D A_i`` in the paper.
+    lowpass_cutoff_hz : float
+        Cut-off of the first-order propulsion low-pass filter [Hz] (Section 4.1).
+    thrust_limits : tuple of float
+        Symmetric saturation of the applied surge force [N], sway force [N] and yaw moment [N m].
+    """
+
+    name: str
+    mass_kg: float
+    yaw_inertia_kg_m2: float
+    added_mass: tuple[float, float, float]
+    linear_damping: tuple[float, float, float]
+    quadratic_damping: tuple[float, float, float]
+    lowpass_cutoff_hz: float
+    thrust_limits: tuple[float, float, float]
+
+    def __post_init__(self):
+        for name in ("mass_kg", "yaw_inertia_kg_m2", "lowpass_cutoff_hz"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a positive number, got {value}")
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "added_mass", _check_vector("added_mass", self.added_mass,
+                                                             positive=False))
+        object.__setattr__(self, "linear_damping",
+                           _check_vector("linear_damping", self.linear_damping, positive=False))
+        object.__setattr__(self, "quadratic_damping",
+                           _check_vector("quadratic_damping", self.quadratic_damping,
+                                         positive=False))
+        object.__setattr__(self, "thrust_limits",
+                           _check_vector("thrust_limits", self.thrust_limits, positive=True))
+
+    @classmethod
+    def from_drag(cls, *, name, mass_kg, yaw_inertia_kg_m2, added_mass, drag_coefficient, areas,
+                  lowpass_cutoff_hz, thrust_limits, linear_damping=(0.0, 0.0, 0.0),
+                  water_density_kg_m3=WATER_DENSITY_KG_M3):
+        """Build a vehicle whose quadratic damping is ``1/2 rho C_D A_i`` (eq. 3-5 of the paper).
+
+        Parameters
+        ----------
+        drag_coefficient : float or tuple of float
+            ``C_D`` [-], one value for all axes or one per axis.
+        areas : tuple of float
+            Drag areas ``A_i`` [m^2, m^2, and the paper's yaw "area" as given].
+        water_density_kg_m3 : float
+            ``rho`` [kg/m^3].
+        """
+        cd = np.broadcast_to(np.asarray(drag_coefficient, dtype=float), (3,))
+        quadratic = 0.5 * water_density_kg_m3 * cd * np.asarray(areas, dtype=float)
+        return cls(name=name, mass_kg=mass_kg, yaw_inertia_kg_m2=yaw_inertia_kg_m2,
+                   added_mass=tuple(added_mass), linear_damping=tuple(linear_damping),
+                   quadratic_damping=tuple(quadratic.tolist()),
+                   lowpass_cutoff_hz=lowpass_cutoff_hz, thrust_limits=tuple(thrust_limits))
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Diagonal of the mass matrix ``M + M_A`` [kg, kg, kg m^2], shape (3,)."""
+        rigid = np.array([self.mass_kg, self.mass_kg, self.yaw_inertia_kg_m2])
+        return rigid + np.asarray(self.added_mass)
+
+    @property
+    def lowpass_rad_s(self) -> float:
+        """Propulsion filter corner ``w_f = 2 pi f_c`` [rad/s]."""
+        return 2.0 * math.pi * self.lowpass_cutoff_hz
+
+    def damping_slope(self, relative_velocity) -> np.ndarray:
+        """Local damping ``d_i = d_lin_i + 2 d_quad_i |nu_r_i|`` of the linearised drag.
+
+        Parameters
+        ----------
+        relative_velocity : array_like, shape (3,)
+            Body-frame velocity relative to the water ``nu_r`` [m/s, m/s, rad/s].
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            ``-dD_i/dnu_r_i`` [N s/m, N s/m, N m s/rad].
+        """
+        nu_r = np.asarray(relative_velocity, dtype=float)
+        return np.asarray(self.linear_damping) + 2.0 * np.asarray(self.quadratic_damping) * np.abs(nu_r)
