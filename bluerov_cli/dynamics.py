@@ -109,6 +109,11 @@ class StepInputs:
     current_y: np.ndarray
     noise: np.ndarray
 
+    def subset(self, columns) -> StepInputs:
+        """The inputs of the scenarios ``columns`` only."""
+        return StepInputs(self.current_x[columns], self.current_y[columns],
+                          self.noise[:, columns])
+
     @classmethod
     def still(cls, n: int) -> StepInputs:
         """No current and no noise."""
@@ -237,6 +242,23 @@ class ClosedLoop:
         dtau -= tau_f
         dtau *= p.lowpass_rad_s
         return out
+
+    def subset(self, columns) -> ClosedLoop:
+        """The vector field of the scenarios ``columns`` only."""
+        return ClosedLoop(self.params.subset(columns))
+
+    def saturation_margin(self, state, columns=None):
+        """``|tau_f| - limit`` [N, N, N m], shape (3, n): its zero crossings are the kinks of the
+        vector field where a thrust enters or leaves saturation."""
+        limits = self.params.thrust_limits if columns is None else self.params.thrust_limits[:, columns]
+        return np.abs(state[TAU_F]) - limits
+
+    def kinks(self):
+        """The :class:`~bluerov_cli.integrate.Kinks` of this vector field (thrust saturation)."""
+        from bluerov_cli.integrate import Kinks
+
+        return Kinks(values=self.saturation_margin, restrict=self.subset,
+                     restrict_inputs=lambda u, columns: u.subset(columns))
 
     def _clamp_integrators(self, z_i, dz_i):
         """Conditional integration: hold ``z_i`` while ``|Ki z_i|`` is at the limit and growing.

@@ -68,9 +68,71 @@ class RK4Result:
     diverged_at: np.ndarray
 
 
+@dataclass
+class Kinks:
+    """Switching functions whose zero crossings are kinks of the vector field.
+
+    A step across a kink (e.g. a force reaching its saturation limit) loses RK4's order; such
+    steps are split at the crossing, found by the secant method, so that each sub-step sees a
+    smooth vector field.
+
+    Attributes
+    ----------
+    values : callable
+        ``values(x, columns)`` gives the switching functions of the state columns ``x``
+        (``columns`` are their indices in the batch, ``None`` for all), shape ``(m, n)``.
+    restrict : callable
+        ``restrict(columns)`` gives the vector field of those columns only.
+    restrict_inputs : callable
+        ``restrict_inputs(u, columns)`` gives the inputs of those columns only.
+    """
+
+    values: Callable
+    restrict: Callable
+    restrict_inputs: Callable
+
+
+SECANT_ITERATIONS = 3
+"""Secant refinements of a kink's crossing time within a step."""
+
+MAX_SPLITS = 6
+"""Sub-steps of one step; a crossing landed a hair short of the kink costs one more."""
+
+
+class _Stepper:
+    """One classical RK4 step with preallocated stages; the step may be an array per column."""
+
+    def __init__(self, shape):
+        self.k1, self.k2, self.k3, self.k4, self.stage = (np.empty(shape) for _ in range(5))
+
+    def step(self, f, t, x, u, h, out):
+        """Write ``x(t + h)`` into ``out`` (which must not be ``x``)."""
+        k1, k2, k3, k4, stage = self.k1, self.k2, self.k3, self.k4, self.stage
+        half = 0.5 * h
+        f(t, x, u, k1)
+        np.multiply(k1, half, out=stage)
+        stage += x
+        f(t + half, stage, u, k2)
+        np.multiply(k2, half, out=stage)
+        stage += x
+        f(t + half, stage, u, k3)
+        np.multiply(k3, h, out=stage)
+        stage += x
+        f(t + h, stage, u, k4)
+        # x + h/6 (k1 + 2 k2 + 2 k3 + k4)
+        k2 += k3
+        k2 *= 2.0
+        k1 += k4
+        k1 += k2
+        k1 *= h / 6.0
+        np.add(x, k1, out=out)
+        return out
+
+
 def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
         inputs: Callable[[int], object] | None = None, recorder: Recorder | None = None,
-        check_every: int = 10, progress: Callable[[int], None] | None = None) -> RK4Result:
+        kinks: Kinks | None = None, check_every: int = 10,
+        progress: Callable[[int], None] | None = None) -> RK4Result:
     """Integrate ``x' = f(t, x, inputs(k))`` with classical RK4 and a fixed step.
 
     Parameters
@@ -89,6 +151,8 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
         ``inputs(k)`` gives the inputs held over step ``k`` (from ``t0 + k dt``).
     recorder : Recorder, optional
         Receives the initial state and every ``recorder.every``-th state.
+    kinks : Kinks, optional
+        Steps of the columns that cross a kink are split at the crossing.
     check_every : int
         Steps between checks for non-finite states (at every record when recording).
     progress : callable, optional
@@ -99,36 +163,24 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
     RK4Result
     """
     x = np.array(x0, dtype=float, copy=True)
+    x_next = np.empty_like(x)
     n = x.shape[1]
-    k1, k2, k3, k4, stage = (np.empty_like(x) for _ in range(5))
-    half, sixth = 0.5 * dt, dt / 6.0
+    stepper = _Stepper(x.shape)
     diverged_at = np.full(n, np.nan)
     if recorder is not None:
         recorder.record(0, x)
         check_every = recorder.every
     report_every = max(1, n_steps // 100)
+    side = None if kinks is None else kinks.values(x, None) > 0
 
     with np.errstate(invalid="ignore", over="ignore"):
         for k in range(n_steps):
             t = t0 + k * dt
             u = None if inputs is None else inputs(k)
-            f(t, x, u, k1)
-            np.multiply(k1, half, out=stage)
-            stage += x
-            f(t + half, stage, u, k2)
-            np.multiply(k2, half, out=stage)
-            stage += x
-            f(t + half, stage, u, k3)
-            np.multiply(k3, dt, out=stage)
-            stage += x
-            f(t + dt, stage, u, k4)
-            # x += dt/6 (k1 + 2 k2 + 2 k3 + k4)
-            k2 += k3
-            k2 *= 2.0
-            k1 += k4
-            k1 += k2
-            k1 *= sixth
-            x += k1
+            stepper.step(f, t, x, u, dt, x_next)
+            if kinks is not None:
+                side = _split_kinked_steps(kinks, t, x, x_next, u, dt, side)
+            x, x_next = x_next, x
 
             done = k + 1
             if done % check_every == 0 or done == n_steps:
@@ -138,6 +190,60 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
             if progress is not None and (done % report_every == 0 or done == n_steps):
                 progress(done)
     return RK4Result(state=x, diverged_at=diverged_at)
+
+
+def _split_kinked_steps(kinks, t, x, x_next, u, dt, side_before):
+    """Redo, split at the crossing, the steps of the columns that crossed a kink.
+
+    Returns which side of each switching function the columns end on.
+    """
+    side_after = kinks.values(x_next, None) > 0
+    crossed = np.flatnonzero((side_after != side_before).any(axis=0))
+    if crossed.size:
+        f_sub = kinks.restrict(crossed)
+        u_sub = None if u is None else kinks.restrict_inputs(u, crossed)
+        x_next[:, crossed] = _split_step(kinks, f_sub, t, x[:, crossed], u_sub, dt, crossed)
+        side_after[:, crossed] = kinks.values(x_next[:, crossed], crossed) > 0
+    return side_after
+
+
+def _split_step(kinks, f, t, x, u, dt, columns):
+    """Step ``x`` (columns that cross a kink) by ``dt``, split at each crossing found."""
+    stepper = _Stepper(x.shape)
+    current = x.copy()
+    trial = np.empty_like(x)
+    end = np.empty_like(x)
+    remaining = np.full(x.shape[1], dt)
+    elapsed = np.zeros(x.shape[1])
+    for _ in range(MAX_SPLITS):
+        stepper.step(f, t + elapsed, current, u, remaining, end)
+        g0 = kinks.values(current, columns)
+        g1 = kinks.values(end, columns)
+        cross = (g0 > 0) != (g1 > 0)
+        active = cross.any(axis=0)
+        if not active.any():
+            return end
+        with np.errstate(divide="ignore", invalid="ignore"):
+            linear = np.where(cross, g0 / (g0 - g1), np.inf)
+        which = np.argmin(linear, axis=0)
+        pick = (which, np.arange(x.shape[1]))
+        # Secant iterations on the fraction of the remaining step where the first kink lies.
+        f_prev, g_prev = np.zeros(x.shape[1]), g0[pick]
+        fraction = np.where(active, np.clip(linear[pick], 0.0, 1.0), 1.0)
+        for _ in range(SECANT_ITERATIONS):
+            stepper.step(f, t + elapsed, current, u, fraction * remaining, trial)
+            g = kinks.values(trial, columns)[pick]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                guess = fraction - g * (fraction - f_prev) / (g - g_prev)
+            f_prev, g_prev = fraction, g
+            fraction = np.where(active & np.isfinite(guess), np.clip(guess, 0.0, 1.0), fraction)
+        stepper.step(f, t + elapsed, current, u, fraction * remaining, trial)
+        done = ~active
+        current = np.where(done, end, trial)
+        elapsed = elapsed + fraction * remaining
+        remaining = np.where(done, 0.0, remaining * (1.0 - fraction))
+    stepper.step(f, t + elapsed, current, u, remaining, end)
+    return end
 
 
 def _mark_diverged(x, t, diverged_at):

@@ -197,8 +197,9 @@ def simulate(scenarios, *, signals=tuple(RECORDED_SIGNALS), progress=None) -> Si
                         n_steps=first.n_steps, n_scenarios=len(scenarios))
     n_steps = first.n_steps
     report = None if progress is None else (lambda done: progress(done, n_steps))
-    outcome = rk4(ClosedLoop(params), initial_states(scenarios), t0=0.0, dt=dt, n_steps=n_steps,
-                  inputs=environment, recorder=recorder, progress=report)
+    field = ClosedLoop(params)
+    outcome = rk4(field, initial_states(scenarios), t0=0.0, dt=dt, n_steps=n_steps,
+                  inputs=environment, recorder=recorder, kinks=field.kinks(), progress=report)
     times = np.arange(recorder.n_records) * (first.record_every * dt)
     return SimulationResult(scenarios=scenarios, time_s=times, signals=signals,
                             data=recorder.data, diverged_at_s=outcome.diverged_at)

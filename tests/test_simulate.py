@@ -1,0 +1,96 @@
+"""The engine against an independent reference, and its batch and seed invariances."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from reference_model import reference_rhs
+from scipy.integrate import solve_ivp
+
+from bluerov_cli.environment import CurrentModel
+from bluerov_cli.simulate import simulate
+
+
+def reference_solution(sc, t_eval):
+    """DOP853 at rtol 1e-10 on tests/reference_model.py (an independent transcription)."""
+    v = sc.vehicle
+    kwargs = dict(M=v.inertia, d_lin=v.linear_damping, d_quad=v.quadratic_damping,
+                  w_f=v.lowpass_rad_s, limits=v.thrust_limits,
+                  gains=[g.as_tuple() for g in sc.gains.axes], setpoint=sc.setpoint,
+                  current=tuple(sc.current.mean_velocity))
+    x0 = np.zeros(15)
+    x0[:6] = sc.initial_state
+    sol = solve_ivp(lambda t, s: reference_rhs(t, s, **kwargs), (0.0, t_eval[-1]), x0,
+                    method="DOP853", rtol=1e-10, atol=1e-12, t_eval=t_eval)
+    assert sol.success
+    return sol.y
+
+
+def test_base_case_matches_solve_ivp_over_600_s(still_base_scenario):
+    """Base case, paper balanced gains, noise off, cv = 0, the full 600 s: within 1e-6 m and 1e-6
+    rad of DOP853 (rtol 1e-10).
+
+    dt = 0.002 s: at the default 0.01 s the set-point step's derivative kick (N dt = 1.1 for the
+    filter mode) is resolved to about 1e-3 m only; see the next test and the README.
+    """
+    sc = replace(still_base_scenario, dt_s=0.002)
+    result = simulate([sc])
+    reference = reference_solution(sc, result.time_s)
+    for i, name in enumerate(("x", "y", "psi")):
+        assert_allclose(result.signal(name)[:, 0], reference[i], rtol=0, atol=1e-6,
+                        err_msg=name)
+
+
+def test_default_step_accuracy_and_convergence(still_base_scenario):
+    """At the default dt = 0.01 s the positions are within 1e-3 m of the reference; halving the
+    step twice shrinks the error at RK4's fourth order (the saturation kinks are split)."""
+    errors = []
+    for dt in (0.01, 0.005, 0.0025):
+        sc = replace(still_base_scenario, dt_s=dt, duration_s=20.0)
+        result = simulate([sc])
+        reference = reference_solution(sc, result.time_s)
+        errors.append(max(np.max(np.abs(result.signal(n)[:, 0] - reference[i]))
+                          for i, n in enumerate(("x", "y", "psi"))))
+    assert errors[0] < 1e-3
+    assert errors[1] / errors[2] > 2**3.5, errors
+
+
+@pytest.fixture(scope="module")
+def noisy_batch(base_case):
+    """Eight scenarios with noise and a varying current, different currents and gains, 30 s."""
+    scenarios = []
+    for k, (speed, heading) in enumerate([(1.0, 30.0), (1.5, 30.0), (0.5, 120.0), (1.0, 45.0),
+                                          (0.0, 0.0), (1.2, -60.0), (0.8, 200.0), (1.0, 30.0)]):
+        sc = base_case.scenarios(first_index=k)[0]
+        scenarios.append(replace(sc, current=CurrentModel(speed, heading, 0.15),
+                                 duration_s=30.0, sample=k))
+    return scenarios
+
+
+def test_batch_equals_scenarios_run_one_by_one(noisy_batch):
+    batch = simulate(noisy_batch)
+    for k, sc in enumerate(noisy_batch):
+        alone = simulate([sc])
+        assert_allclose(batch.data[:, :, k], alone.data[:, :, 0], rtol=1e-12, atol=1e-12)
+
+
+def test_scenario_does_not_change_when_others_join_its_batch(noisy_batch):
+    small = simulate(noisy_batch[:2])
+    large = simulate(noisy_batch[1:] + noisy_batch[:1])
+    assert np.array_equal(small.data[:, :, 0], large.data[:, :, -1])
+    assert np.array_equal(small.data[:, :, 1], large.data[:, :, 0])
+
+
+def test_same_seed_same_trajectories_other_seed_other_noise(noisy_batch):
+    first = simulate(noisy_batch[:3])
+    again = simulate(noisy_batch[:3])
+    assert np.array_equal(first.data, again.data)
+    reseeded = simulate([replace(sc, seed=sc.seed + 1) for sc in noisy_batch[:3]])
+    assert not np.array_equal(first.data, reseeded.data)
+
+
+def test_identical_scenarios_on_different_streams_differ(noisy_batch):
+    twins = [noisy_batch[0], replace(noisy_batch[0], index=99)]
+    result = simulate(twins)
+    assert not np.array_equal(result.data[:, :, 0], result.data[:, :, 1])
