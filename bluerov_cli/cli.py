@@ -17,7 +17,13 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table as RichTable
 
 from bluerov_cli import AXES, __version__
-from bluerov_cli.errors import BluerovError, ConfigError, InfeasibleDesign, SimulationError
+from bluerov_cli.errors import (
+    BluerovError,
+    ConfigError,
+    InfeasibleDesign,
+    SimulationError,
+    StabilityError,
+)
 
 app = typer.Typer(
     name="bluerov",
@@ -45,12 +51,15 @@ def handled_errors():
 
     try:
         yield
-    except (ConfigError, ResultsExistError) as exc:
+    except (ConfigError, ResultsExistError, StabilityError) as exc:
         raise fail(str(exc), 2) from None
     except (InfeasibleDesign, SimulationError) as exc:
         raise fail(str(exc), 1) from None
     except BluerovError as exc:
         raise fail(str(exc), 1) from None
+    except OSError as exc:
+        raise fail(f"{exc.filename or ''}: {exc.strerror or exc}" if exc.filename else str(exc),
+                   1) from None
 
 
 @contextmanager

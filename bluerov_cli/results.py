@@ -28,6 +28,17 @@ CSV_FLOAT_FORMAT = "%.10g"
 """Ten significant digits: stable text, far below any physical tolerance."""
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+FILE_MODE = 0o666 & ~_umask()
+"""Mode of written files: what ``open`` would give (temporary files start private)."""
+DIR_MODE = 0o777 & ~_umask()
+
+
 class ResultsExistError(BluerovError):
     """The results folder exists and ``--force`` was not given (exit code 2)."""
 
@@ -40,6 +51,7 @@ def atomic_write_text(path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
             handle.write(text)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -71,6 +83,7 @@ def staged_folder(final):
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".partial", dir=final.parent))
+    os.chmod(staging, DIR_MODE)
     try:
         yield staging
     except BaseException:

@@ -1,0 +1,177 @@
+"""``bluerov run`` and ``bluerov validate`` through typer's CliRunner."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+from conftest import ROOT
+from typer.testing import CliRunner
+
+from bluerov_cli.cli import app
+
+runner = CliRunner()
+CASES = ROOT / "configs" / "cases"
+BASE = CASES / "1-30-0.1-fx-lv1.toml"
+
+
+@pytest.fixture
+def configs(tmp_path):
+    """A private copy of configs/ to break."""
+    shutil.copytree(ROOT / "configs", tmp_path / "configs")
+    return tmp_path / "configs"
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def run_short(case, out, *extra):
+    return invoke("run", case, "--out", out, "--duration", 20, "--quiet", *extra)
+
+
+def test_run_writes_results_folder(tmp_path):
+    out = tmp_path / "base"
+    result = invoke("run", BASE, "--out", out, "--duration", 20, "--samples", 3)
+    assert result.exit_code == 0, result.output
+    for name in ("manifest.toml", "metrics.csv", "timeseries.csv", "gains.csv",
+                 "plots/positions.png", "plots/track.png", "plots/thrust.png"):
+        assert (out / name).is_file(), name
+    metrics = (out / "metrics.csv").read_text().splitlines()
+    assert len(metrics) == 1 + 3 * 3  # header + samples x axes
+    assert "results in" in result.output
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert leftovers == []
+
+
+def test_same_seed_gives_byte_identical_csv(tmp_path):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    for folder, seed in ((a, 5), (b, 5), (c, 6)):
+        assert run_short(BASE, folder, "--samples", 2, "--seed", seed).exit_code == 0
+    for name in ("metrics.csv", "timeseries.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    assert (a / "timeseries.csv").read_bytes() != (c / "timeseries.csv").read_bytes()
+
+
+def test_existing_results_are_kept_without_force(tmp_path):
+    out = tmp_path / "base"
+    assert run_short(BASE, out).exit_code == 0
+    before = (out / "metrics.csv").read_bytes()
+    again = run_short(BASE, out, "--seed", 9)
+    assert again.exit_code == 2
+    assert "--force" in again.output
+    assert (out / "metrics.csv").read_bytes() == before
+    forced = run_short(BASE, out, "--seed", 9, "--force")
+    assert forced.exit_code == 0
+
+
+def edit(path: Path, old: str, new: str):
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+
+
+BAD_INPUTS = [
+    # (what, file to edit relative to configs/, old, new, expected fragments of the message)
+    ("unknown key", "cases/1-30-0.1-fx-lv1.toml", "cv = 0.1", "cv = 0.1\nspeeed = 2",
+     ["1-30-0.1-fx-lv1.toml", "current.speeed", "unknown key"]),
+    ("TOML syntax", "cases/1-30-0.1-fx-lv1.toml", "cv = 0.1", "cv = = 0.1",
+     ["1-30-0.1-fx-lv1.toml", "TOML syntax error", "line"]),
+    ("wrong type", "cases/1-30-0.1-fx-lv1.toml", "speed_mps = 1.0", 'speed_mps = "fast"',
+     ["current.speed_mps", "must be a number"]),
+    ("negative speed", "cases/1-30-0.1-fx-lv1.toml", "speed_mps = 1.0", "speed_mps = -1.0",
+     ["current.speed_mps", "at least 0"]),
+    ("negative dt", "cases/1-30-0.1-fx-lv1.toml", "dt_s = 0.01", "dt_s = -0.01",
+     ["simulation.dt_s", "positive"]),
+    ("negative cv", "cases/1-30-0.1-fx-lv1.toml", "cv = 0.1", "cv = -0.1",
+     ["current.cv", "at least 0"]),
+    ("NaN", "cases/1-30-0.1-fx-lv1.toml", "heading_deg = 30.0", "heading_deg = nan",
+     ["current.heading_deg", "finite"]),
+    ("missing gains file", "cases/1-30-0.1-fx-lv1.toml", "paper-balanced.toml", "nowhere.toml",
+     ["control.gains", "file not found", "nowhere.toml"]),
+    ("missing value", "cases/1-30-0.1-fx-lv1.toml", "speed_mps = 1.0\n", "",
+     ["current.speed_mps", "missing value"]),
+    ("bad gains file", "gains/paper-balanced.toml", "kp = 3.4619", "kp = [3.4619]",
+     ["paper-balanced.toml", "surge.kp", "must be a number"]),
+    ("bad vehicle", "vehicles/bluerov2-paper.toml", "mass_kg = 10.565", "mass_kg = 0",
+     ["bluerov2-paper.toml", "mass_kg", "positive"]),
+]
+
+
+@pytest.mark.parametrize(("what", "target", "old", "new", "fragments"), BAD_INPUTS,
+                         ids=[b[0] for b in BAD_INPUTS])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(configs, tmp_path, what, target, old,
+                                                            new, fragments):
+    edit(configs / target, old, new)
+    out = tmp_path / "out"
+    result = run_short(configs / "cases" / "1-30-0.1-fx-lv1.toml", out)
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1, result.output
+    for fragment in fragments:
+        assert fragment in lines[0], (fragment, lines[0])
+    assert "Traceback" not in result.output
+    assert not out.exists()
+    # validate finds the same problem, also with exit 2
+    check = invoke("validate", configs / "cases" / "1-30-0.1-fx-lv1.toml")
+    assert check.exit_code == 2
+    assert fragments[-1] in check.output
+
+
+def test_missing_case_file(tmp_path):
+    result = run_short(tmp_path / "nope.toml", tmp_path / "out")
+    assert result.exit_code == 2
+    assert "nope.toml: file not found" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_gains_option_file(tmp_path):
+    result = run_short(BASE, tmp_path / "out", "--gains", tmp_path / "none.toml")
+    assert result.exit_code == 2
+    assert "none.toml: file not found" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_unstable_step_is_refused_before_running(tmp_path):
+    result = run_short(BASE, tmp_path / "out", "--dt", 0.05)
+    assert result.exit_code == 2
+    assert "derivative filter N" in result.output and "use dt below" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_failure_midway_leaves_no_half_written_file(tmp_path, monkeypatch):
+    import bluerov_cli.results as results
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(results, "timeseries_frame", broken)
+    out = tmp_path / "out"
+    result = run_short(BASE, out)
+    assert result.exit_code == 1
+    assert "disk full" in result.output and "Traceback" not in result.output
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_validate_accepts_every_shipped_file():
+    files = sorted((ROOT / "configs").glob("cases/*.toml")) + sorted(
+        (ROOT / "configs").glob("gains/*.toml")) + sorted((ROOT / "configs").glob("vehicles/*.toml"))
+    result = invoke("validate", *files)
+    assert result.exit_code == 0, result.output
+    assert result.output.count("ok ") == len(files)
+
+
+@pytest.mark.parametrize("command", ["run", "validate"])
+def test_help_has_an_example(command):
+    result = invoke(command, "--help")
+    assert result.exit_code == 0
+    assert "Example" in result.output and "bluerov" in result.output
+
+
+def test_python_dash_m_works():
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "bluerov_cli", "--version"], capture_output=True,
+                          text=True, check=True)
+    assert done.stdout.startswith("bluerov ")
