@@ -152,9 +152,10 @@ class ClosedLoop:
     def __init__(self, params: BatchParameters):
         self.params = params
         n = params.n_scenarios
-        # Rows [cos, sin, -sin, cos]: R(psi) = [[c, -s], [s, c]] has columns trig[0:2] and
-        # trig[2:4]; R(psi)^T has columns trig[0::2] and trig[1::2]. One product per rotation.
-        self._trig = np.empty((4, n))
+        # Rows [-sin, cos, sin]: R(psi) = [[c, -s], [s, c]] has columns trig[1:3] and trig[0:2];
+        # R(psi)^T has columns trig[1::-1] = [c, -s] and trig[2:0:-1] = [s, c]. So a rotation
+        # is two products and a sum, whatever the batch size.
+        self._trig = np.empty((3, n))
         self._pair = np.empty((2, n))
         self._current_body = np.zeros((3, n))  # yaw row stays zero
         self._nu_r = np.empty((3, n))
@@ -186,21 +187,22 @@ class ClosedLoop:
         if out is None:
             out = np.empty_like(state)
         trig, pair = self._trig, self._pair
-        np.cos(state[2], out=trig[0])
-        np.sin(state[2], out=trig[1])
-        np.negative(trig[1], out=trig[2])
-        np.copyto(trig[3], trig[0])
+        np.cos(state[2], out=trig[1])
+        np.sin(state[2], out=trig[2])
+        np.negative(trig[2], out=trig[0])
+        r_col1, r_col2 = trig[1:3], trig[0:2]  # columns of R(psi)
+        rt_col1, rt_col2 = trig[1::-1], trig[2:0:-1]  # columns of R(psi)^T
 
         # Kinematics: [x', y'] = R(psi) [u, v]; psi' = r.
-        np.multiply(trig[0:2], state[3], out=out[0:2])
-        np.multiply(trig[2:4], state[4], out=pair)
+        np.multiply(r_col1, state[3], out=out[0:2])
+        np.multiply(r_col2, state[4], out=pair)
         out[0:2] += pair
-        np.copyto(out[2], state[5])
+        out[2] = state[5]
 
         # Velocity relative to the water, body frame: nu_r = nu - R(psi)^T v_current.
         current = self._current_body
-        np.multiply(trig[0::2], inputs.current_x, out=current[0:2])
-        np.multiply(trig[1::2], inputs.current_y, out=pair)
+        np.multiply(rt_col1, inputs.current_x, out=current[0:2])
+        np.multiply(rt_col2, inputs.current_y, out=pair)
         current[0:2] += pair
         nu_r = self._nu_r
         np.subtract(state[NU], current, out=nu_r)
@@ -226,7 +228,11 @@ class ClosedLoop:
         error = out[Z_I]
         np.add(state[ETA], inputs.noise, out=error)
         np.subtract(p.setpoint, error, out=error)
-        wrap_angle(error[2], out=error[2], work=self._angle)
+        # wrap_angle returns in-range angles bit for bit, so skipping it when no heading error
+        # needs it changes nothing, and keeps each column independent of the rest of the batch.
+        np.abs(error[2], out=self._angle)
+        if self._angle.max() >= math.pi:
+            wrap_angle(error[2], out=error[2], work=self._angle)
         command = self._command
         pid_derivatives(error, state[Z_I], state[Z_D], p.kp, p.ki, p.kd, p.n,
                         dz_i=error, dz_d=out[Z_D], command=command, scratch=self._scratch)
@@ -235,10 +241,10 @@ class ClosedLoop:
 
         # Propulsion low-pass (Section 4.1) on tau_cmd = R(psi)^T u; the yaw moment passes.
         dtau = out[TAU_F]
-        np.multiply(trig[0::2], command[0], out=dtau[0:2])
-        np.multiply(trig[1::2], command[1], out=pair)
+        np.multiply(rt_col1, command[0], out=dtau[0:2])
+        np.multiply(rt_col2, command[1], out=pair)
         dtau[0:2] += pair
-        np.copyto(dtau[2], command[2])
+        dtau[2] = command[2]
         dtau -= tau_f
         dtau *= p.lowpass_rad_s
         return out

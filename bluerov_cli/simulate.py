@@ -127,7 +127,8 @@ def batch_parameters(scenarios) -> BatchParameters:
     """Stack the constants of ``scenarios`` into arrays of shape (3, n)."""
 
     def column(values):
-        return np.array(values, dtype=float).T
+        # C-contiguous: ufuncs mixing memory orders are several times slower.
+        return np.ascontiguousarray(np.array(values, dtype=float).T)
 
     vehicles = [sc.vehicle for sc in scenarios]
     gains = np.stack([sc.gains.matrix() for sc in scenarios], axis=-1)  # (4, 3, n)

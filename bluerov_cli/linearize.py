@@ -1,0 +1,242 @@
+"""Operating points and per-axis plant transfer functions (paper Sections 3.2-3.3, DESIGN §4).
+
+Per axis, from body-frame force command to displacement along that body axis::
+
+    G_i(s) = w_f/(s + w_f) * 1/(s ((m + m_A,i) s + d_i)),   d_i = d_lin,i + 2 d_quad,i |nu_r,i|
+
+at the operating point: holding the set-point heading against the case's mean current, so that
+``nu = 0`` and ``nu_r = -nu_c`` (``operating-point``), or ``nu_r = 0`` (``still-water``).
+
+:func:`numerical_linearisation` differentiates the full nonlinear closed-loop vector field of
+:mod:`bluerov_cli.dynamics` at the same point, as an independent check of the analytic plants, and
+reports the cross-axis terms the per-axis plants leave out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from bluerov_cli import AXES
+from bluerov_cli.dynamics import ETA, N_STATES, NU, TAU_F, Z_I, ClosedLoop, StepInputs
+from bluerov_cli.environment import CurrentModel
+from bluerov_cli.pid import GainSet, PIDGains
+from bluerov_cli.vehicle import Vehicle
+
+LINEARISATIONS = ("operating-point", "still-water")
+
+PLANT_STATE_NAMES = ("p_surge", "p_sway", "psi", "u", "v", "r",
+                     "tau_f_surge", "tau_f_sway", "tau_f_yaw")
+"""States of the linearised plant: displacements along the set-point's body axes [m, m], heading
+deviation [rad], body velocities [m/s, m/s, rad/s] and filtered commands [N, N, N m]."""
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Where the plant is linearised.
+
+    Attributes
+    ----------
+    kind : str
+        ``operating-point`` or ``still-water``.
+    heading_rad : float
+        Heading held [rad].
+    current_velocity : numpy.ndarray, shape (2,)
+        Earth-frame mean current [m/s] (zero in still water).
+    relative_velocity : numpy.ndarray, shape (3,)
+        ``nu_r`` at the point, body frame [m/s, m/s, rad/s].
+    thrust : numpy.ndarray, shape (3,)
+        Body-frame thrust that holds the point [N, N, N m].
+    """
+
+    kind: str
+    heading_rad: float
+    current_velocity: np.ndarray
+    relative_velocity: np.ndarray
+    thrust: np.ndarray
+
+
+def operating_point(vehicle: Vehicle, current: CurrentModel, heading_rad: float,
+                    kind: str = "operating-point") -> OperatingPoint:
+    """The equilibrium that holds heading ``heading_rad`` at rest against the mean current.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    current : CurrentModel
+        Its mean speed and direction are used.
+    heading_rad : float
+        Set-point heading [rad].
+    kind : str
+        ``operating-point`` (against the current) or ``still-water`` (no current).
+    """
+    if kind not in LINEARISATIONS:
+        raise ValueError(f"linearisation must be one of {LINEARISATIONS}, got {kind!r}")
+    velocity = current.mean_velocity if kind == "operating-point" else np.zeros(2)
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    current_body = np.array([c * velocity[0] + s * velocity[1],
+                             -s * velocity[0] + c * velocity[1], 0.0])
+    nu_r = -current_body
+    thrust = (np.asarray(vehicle.linear_damping)
+              + np.asarray(vehicle.quadratic_damping) * np.abs(nu_r)) * nu_r
+    return OperatingPoint(kind, float(heading_rad), velocity, nu_r, thrust)
+
+
+def axis_damping(vehicle: Vehicle, op: OperatingPoint) -> np.ndarray:
+    """``d_i = d_lin,i + 2 d_quad,i |nu_r,i|`` [N s/m, N s/m, N m s/rad] at the point."""
+    return vehicle.damping_slope(op.relative_velocity)
+
+
+def axis_plant(vehicle: Vehicle, op: OperatingPoint, axis: str):
+    """``G_i(s)`` of one axis as a :class:`control.TransferFunction`.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    op : OperatingPoint
+    axis : str
+        ``surge``, ``sway`` or ``yaw``.
+    """
+    import control
+
+    i = AXES.index(axis)
+    w_f = vehicle.lowpass_rad_s
+    mass = vehicle.inertia[i]
+    d = axis_damping(vehicle, op)[i]
+    # w_f / ((s + w_f) s (M s + d)) = w_f / (M s^3 + (d + M w_f) s^2 + d w_f s)
+    return control.tf([w_f], [mass, d + mass * w_f, d * w_f, 0.0])
+
+
+def axis_plants(vehicle: Vehicle, op: OperatingPoint) -> dict:
+    """``{axis: G_i(s)}`` for surge, sway and yaw."""
+    return {axis: axis_plant(vehicle, op, axis) for axis in AXES}
+
+
+def analytic_state_space(vehicle: Vehicle, op: OperatingPoint):
+    """The per-axis plants as one decoupled state space ``(A, B)`` on :data:`PLANT_STATE_NAMES`.
+
+    Input: body-frame force and moment commands [N, N, N m].
+    """
+    d = axis_damping(vehicle, op)
+    m = vehicle.inertia
+    w_f = vehicle.lowpass_rad_s
+    a = np.zeros((9, 9))
+    b = np.zeros((9, 3))
+    for i in range(3):
+        a[i, 3 + i] = 1.0
+        a[3 + i, 3 + i] = -d[i] / m[i]
+        a[3 + i, 6 + i] = 1.0 / m[i]
+        a[6 + i, 6 + i] = -w_f
+        b[6 + i, i] = w_f
+    return a, b
+
+
+@dataclass(frozen=True)
+class NumericalLinearisation:
+    """Central-difference Jacobian of the nonlinear model at an operating point.
+
+    Attributes
+    ----------
+    a : numpy.ndarray, shape (9, 9)
+        State matrix on :data:`PLANT_STATE_NAMES`.
+    b : numpy.ndarray, shape (9, 3)
+        Input matrix for body-frame commands [N, N, N m].
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+
+    def coupling_terms(self, vehicle: Vehicle, op: OperatingPoint, *, rtol=1e-6):
+        """Entries the decoupled per-axis plants do not have, as ``(row, column, value)``.
+
+        These are the cross-axis terms of the full model at this point, for instance the change
+        of surge drag with heading when the current meets the vehicle at an angle.
+        """
+        a_axis, b_axis = analytic_state_space(vehicle, op)
+        scale = np.max(np.abs(self.a))
+        terms = []
+        for (r, c), value in np.ndenumerate(self.a):
+            if a_axis[r, c] == 0.0 and abs(value) > rtol * scale:
+                terms.append((PLANT_STATE_NAMES[r], PLANT_STATE_NAMES[c], float(value)))
+        for (r, c), value in np.ndenumerate(self.b):
+            if b_axis[r, c] == 0.0 and abs(value) > rtol * np.max(np.abs(self.b)):
+                terms.append((PLANT_STATE_NAMES[r], f"tau_cmd_{AXES[c]}", float(value)))
+        return terms
+
+
+def _holding_state(vehicle: Vehicle, op: OperatingPoint, setpoint_xy, columns: int):
+    """Closed-loop field, state and inputs of ``columns`` copies of the operating point.
+
+    The controller is a pure integrator of unit gain (``Kp = Kd = 0``, ``Ki = 1``), so that the
+    integrator states are the earth-frame command.
+    """
+    from bluerov_cli.simulate import Scenario, batch_parameters
+
+    unit = PIDGains(0.0, 1.0, 0.0, 100.0)
+    setpoint = (setpoint_xy[0], setpoint_xy[1], op.heading_rad)
+    scenario = Scenario(name="linearisation", vehicle=vehicle, gains=GainSet(unit, unit, unit),
+                        current=CurrentModel(0.0, 0.0), setpoint=setpoint)
+    field = ClosedLoop(batch_parameters([scenario] * columns))
+    x0 = np.zeros(N_STATES)
+    x0[ETA] = setpoint
+    x0[Z_I] = _rotation(op.heading_rad) @ op.thrust  # the earth-frame command that holds it
+    x0[TAU_F] = op.thrust
+    inputs = StepInputs(np.full(columns, op.current_velocity[0]),
+                        np.full(columns, op.current_velocity[1]), np.zeros((3, columns)))
+    return field, x0, inputs
+
+
+def _rotation(psi: float) -> np.ndarray:
+    """``R(psi)`` extended with the yaw row: body to earth frame."""
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def equilibrium_residual(vehicle: Vehicle, op: OperatingPoint) -> np.ndarray:
+    """The full model's derivative at the operating point (zero for a true equilibrium)."""
+    field, x0, inputs = _holding_state(vehicle, op, (0.0, 0.0), 1)
+    return field(0.0, x0[:, None], inputs)[:, 0]
+
+
+def numerical_linearisation(vehicle: Vehicle, op: OperatingPoint, *, setpoint_xy=(0.0, 0.0),
+                            relative_step=1e-6) -> NumericalLinearisation:
+    """Differentiate the closed-loop vector field of :mod:`bluerov_cli.dynamics` at ``op``.
+
+    Central differences of the full nonlinear model, all 30 perturbed states evaluated as one
+    batch. With the controller replaced by a unit integrator, the Jacobian's integrator columns
+    give the input matrix. The result is expressed in the body-aligned coordinates of the
+    set-point heading, where the analytic per-axis plants live.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    op : OperatingPoint
+    setpoint_xy : tuple of float
+        Position held [m] (it does not enter the plant).
+    relative_step : float
+        Central-difference step relative to the scale of each state.
+    """
+    columns = 2 * N_STATES
+    field, x0, inputs = _holding_state(vehicle, op, setpoint_xy, columns)
+    steps = relative_step * np.maximum(np.abs(x0), 1.0)
+    # The drag |v| v is C1 but not C2 at v = 0 (still water): there a central difference is off
+    # by d_quad h / M, so the velocities get a finer step.
+    steps[NU] *= 1e-2
+    perturbed = np.repeat(x0[:, None], columns, axis=1)
+    perturbed[np.arange(N_STATES), 2 * np.arange(N_STATES)] += steps
+    perturbed[np.arange(N_STATES), 2 * np.arange(N_STATES) + 1] -= steps
+    derivatives = field(0.0, perturbed, inputs)
+    jacobian = (derivatives[:, 0::2] - derivatives[:, 1::2]) / (2.0 * steps)
+
+    plant = np.r_[ETA.start:NU.stop, TAU_F.start:TAU_F.stop]  # eta, nu, tau_f
+    a_earth = jacobian[np.ix_(plant, plant)]
+    b_earth = jacobian[np.ix_(plant, np.arange(Z_I.start, Z_I.stop))]
+    # Body-aligned coordinates: positions rotated by R(psi_d)^T, commands given in the body frame.
+    rotation = _rotation(op.heading_rad)
+    transform = np.eye(9)
+    transform[0:3, 0:3] = rotation.T
+    a_body = transform @ a_earth @ transform.T
+    b_body = transform @ b_earth @ rotation
+    return NumericalLinearisation(a=a_body, b=b_body)
