@@ -192,3 +192,209 @@ def main():
     except KeyboardInterrupt:
         console.print("interrupted")
         sys.exit(130)
+
+
+DEFAULT_CASE = Path(__file__).resolve().parent.parent / "configs" / "cases" / "1-30-0.1-fx-lv1.toml"
+
+
+@app.command()
+def tune(
+    case_file: Annotated[Path | None, typer.Argument(
+        help="Case to tune on [default: the paper's base case].", show_default=False)] = None,
+    objective: Annotated[str, typer.Option(
+        help="balanced, rapid, or an objective file.")] = "balanced",
+    linearisation: Annotated[str | None, typer.Option(
+        help="operating-point or still-water [default: the case's].")] = None,
+    gains_out: Annotated[Path | None, typer.Option(
+        "--out", help="Also write the gains file here.")] = None,
+    evaluate: Annotated[Path | None, typer.Option(
+        help="Evaluate this gains file instead of tuning.")] = None,
+    no_verify: Annotated[bool, typer.Option(
+        "--no-verify", help="Skip the nonlinear time-domain check.")] = False,
+    results_dir: Annotated[Path | None, typer.Option(
+        "--results", help="Results folder [default: results/tune-<case>-<objective>].")] = None,
+    force: FORCE = False,
+    quiet: QUIET = False,
+):
+    """Tune one PID per axis for an objective, then check it on the nonlinear model.
+
+    Example: [bold]bluerov tune configs/cases/1-30-0.1-fx-lv1.toml --objective balanced --out my.toml[/bold]
+
+    Per axis: a grid over bandwidth and phase margin, each point designed exactly
+    (crossover and phase margin as asked, max integral gain under Ms <= 2), the best point
+    meeting the objective, then the same metrics from a nonlinear run under the case's
+    current, with each bound the nonlinear run misses marked.
+    [bold]bluerov tune --evaluate configs/gains/paper-balanced.toml[/bold] gives the same table for
+    given gains.
+    """
+    import pandas as pd
+
+    from bluerov_cli import config, plots, results, tuning
+    from bluerov_cli.linearize import LINEARISATIONS
+
+    start = time.perf_counter()
+    with handled_errors():
+        if linearisation is not None and linearisation not in LINEARISATIONS:
+            raise ConfigError(None, "--linearisation",
+                              f"must be one of {', '.join(LINEARISATIONS)}; got {linearisation!r}")
+        case = config.load_case(case_file or DEFAULT_CASE)
+        lin = linearisation or case.linearisation
+        objective_path = config.resolve_objective(objective)
+        goal, design = config.load_objective(objective_path)
+        if evaluate is not None:
+            gains = config.load_gains(evaluate)
+            label = f"evaluate-{gains.name}-{case.name}"
+        else:
+            label = f"tune-{case.name}-{goal.name}"
+        folder = results.check_destination(results_dir or Path("results") / label, force=force)
+        if gains_out is not None and gains_out.exists() and not force:
+            raise results.ResultsExistError(f"{gains_out}: exists; use --force to replace it")
+        with progress_bar("tuning" if evaluate is None else "evaluating", quiet=quiet) as update:
+            update(0, 2)
+            if evaluate is None:
+                outcome = tuning.tune_case(case, goal, linearisation=lin, verify_nonlinear=False,
+                                           **design)
+                gains = outcome.gains
+            plants = tuning.case_plants(case, lin)
+            linear = tuning.evaluate_gains(plants, gains)
+            update(1, 2)
+            nonlinear, trajectory = (None, None) if no_verify else tuning.verify(case, gains)
+            update(2, 2)
+        frame = pd.DataFrame(tuning.evaluation_rows(gains, linear, nonlinear, goal))
+        still = (tuning.evaluate_gains(tuning.case_plants(case, "still-water"), gains)
+                 if evaluate is not None and lin == "operating-point" else None)
+        targets = tuning.achieved_targets(plants, gains) if evaluate is None else None
+        with results.staged_folder(folder) as staging:
+            results.atomic_write_csv(staging / "evaluation.csv", frame)
+            if still is not None:
+                results.atomic_write_csv(staging / "evaluation-still-water.csv", pd.DataFrame(
+                    tuning.evaluation_rows(gains, still, None, goal)))
+            if evaluate is None:
+                results.atomic_write_csv(staging / "grid.csv", outcome.grid_frame())
+            results.atomic_write_text(staging / "gains.toml", config.dump_toml(
+                config.gains_to_dict(gains, targets=targets)))
+            plots.write_tuning_plots(staging / "plots", plants, gains, linear, trajectory,
+                                     title=f"{gains.name} on {case.name} ({lin})")
+            results.write_manifest(staging, results.manifest(
+                command="tune", config={"case": case.to_dict(), "objective": str(objective_path),
+                                        "linearisation": lin, "design": design},
+                seed=case.seed, wall_time_s=time.perf_counter() - start))
+        if gains_out is not None:
+            results.atomic_write_text(gains_out, config.dump_toml(config.gains_to_dict(
+                gains, targets=targets,
+                description=f"bluerov tune --objective {goal.name} on {case.name}")))
+    if not quiet:
+        _print_evaluation(frame, still, title=f"{gains.name} on {case.name} ({lin}); "
+                          f"objective {goal.name}")
+        out.print(f"results in [bold]{folder}[/bold]"
+                  + (f", gains in [bold]{gains_out}[/bold]" if gains_out else "")
+                  + f" ({time.perf_counter() - start:.1f} s)", highlight=False)
+
+
+def _fmt(value, digits=4):
+    if isinstance(value, str):
+        return value
+    return f"{value:.{digits}g}"
+
+
+def _print_evaluation(frame, still=None, *, title):
+    """Two tables: the design per axis, then linear against nonlinear step metrics."""
+    design = RichTable(title=title, title_justify="left")
+    columns = [("kp", "Kp"), ("ki", "Ki"), ("kd", "Kd"), ("n", "N"),
+               ("bandwidth_rad_s", "bandwidth [rad/s]"), ("phase_margin_deg", "PM [°]"),
+               ("gain_margin_db", "GM [dB]"), ("ms", "Ms")]
+    design.add_column("axis")
+    for _, label in columns:
+        design.add_column(label, justify="right")
+    for _, row in frame.iterrows():
+        design.add_row(row["axis"], *(_fmt(row[k]) for k, _ in columns))
+    out.print(design)
+
+    steps = RichTable(title="step response: linear model vs nonlinear run under the current",
+                      title_justify="left")
+    for label in ("axis", "model", "rise [s]", "settling [s]", "overshoot [%]"):
+        steps.add_column(label, justify="left" if label in ("axis", "model") else "right")
+    steps.add_column("misses", style="red")
+    for _, row in frame.iterrows():
+        for model in ("linear", "nonlinear"):
+            if f"{model}_rise_time_s" not in row:
+                continue
+            steps.add_row(row["axis"] if model == "linear" else "", model,
+                          *(_fmt(row[f"{model}_{k}"]) for k in
+                            ("rise_time_s", "settling_time_s", "overshoot_pct")),
+                          row.get(f"{model}_misses", "") or "-")
+    if still is not None:
+        for axis, m in still.items():
+            steps.add_row(axis, "linear, still water",
+                          *(_fmt(m[k]) for k in ("rise_time_s", "settling_time_s",
+                                                  "overshoot_pct")),
+                          f"BW {_fmt(m['crossover_rad_s'])} rad/s, PM "
+                          f"{_fmt(m['phase_margin_deg'])}°", style="dim")
+    out.print(steps)
+
+
+@app.command()
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(help="Sweep file (TOML).", show_default=False)],
+    out_dir: Annotated[Path | None, typer.Option(
+        "--out", help="Results folder [default: results/<sweep name>].")] = None,
+    workers: Annotated[int, typer.Option(help="Local worker processes.", min=1)] = 1,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Dask scheduler address, e.g. tcp://host:8786.")] = None,
+    batch_size: Annotated[int, typer.Option(help="Scenarios per vectorised chunk.",
+                                            min=1)] = 1024,
+    resume: Annotated[bool, typer.Option(help="Continue an interrupted sweep.")] = False,
+    force: FORCE = False,
+    quiet: QUIET = False,
+):
+    """Run every case × objective × grid point × sample of a sweep, in vectorised chunks.
+
+    Example: [bold]bluerov sweep configs/sweeps/paper.toml --workers 2[/bold]
+
+    Writes metrics.csv (one row per scenario × axis), summary.csv (mean, std, p5, p95 over the
+    samples), gains.csv, timeseries.csv, manifest.toml and plots/. The numbers do not depend on
+    --workers, --batch-size or the scheduler.
+    """
+    from bluerov_cli import config, plots, results
+    from bluerov_cli import sweep as sweeps
+
+    start = time.perf_counter()
+    with handled_errors():
+        spec = config.load_sweep(sweep_file)
+        destination = Path(out_dir or Path("results") / spec.name)
+        partial = destination.with_name(destination.name + ".partial")
+        if destination.exists() and not force:
+            raise results.ResultsExistError(
+                f"{destination}: results folder exists; use --force to replace it")
+        if partial.exists() and not (resume or force):
+            raise results.ResultsExistError(
+                f"{partial}: an interrupted sweep is there; use --resume or --force")
+        for path in sweeps.ensure_objective_gains(
+                spec, report=None if quiet else lambda m: console.print(m)):
+            if not quiet:
+                console.print(f"wrote {path}")
+        resolver = sweeps.GainsResolver(spec)
+        items = sweeps.expand(spec, resolver.gains_for, resolver.linear_for)
+
+        def finish(staging, metrics):
+            sweeps.write_summary(staging, metrics)
+            results.atomic_write_csv(staging / "gains.csv", results.gains_frame(resolver.used))
+            plots.write_sweep_plots(staging / "plots", staging, metrics)
+            results.write_manifest(staging, results.manifest(
+                command="sweep", config=config.read_toml(spec.path), seed=spec.seed,
+                wall_time_s=time.perf_counter() - start,
+                extra={"scenarios": len(items), "cases": [c.name for c in spec.cases]}))
+
+        with progress_bar(f"{spec.name}: {len(items)} scenarios", quiet=quiet,
+                          unit="scenarios") as update:
+            outcome = sweeps.run_sweep(items, destination, batch_size=batch_size,
+                                       workers=workers, scheduler=scheduler, resume=resume,
+                                       progress=update, finish=finish)
+    if not quiet:
+        resumed = f", {outcome.resumed_chunks} chunks resumed" if outcome.resumed_chunks else ""
+        out.print(f"{outcome.n_scenarios} scenarios in {outcome.n_chunks} chunks{resumed}: "
+                  f"results in [bold]{destination}[/bold], figures in "
+                  f"[bold]{destination / 'plots'}[/bold] ({time.perf_counter() - start:.1f} s)",
+                  highlight=False)
+    if (outcome.metrics["status"] != "ok").any():
+        raise fail("some scenarios diverged; see metrics.csv", 1)

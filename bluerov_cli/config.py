@@ -464,7 +464,7 @@ def _clean(value):
 def detect_kind(path) -> str:
     """Guess what a TOML file is from its top-level keys: vehicle, gains, case, ..."""
     data = read_toml(path)
-    if "sweep" in data or "cases" in data:
+    if "cases" in data:
         return "sweep"
     if "select" in data or "bounds" in data:
         return "objective"
@@ -478,7 +478,7 @@ def detect_kind(path) -> str:
 
 
 LOADERS = {"vehicle": load_vehicle, "gains": load_gains, "case": load_case}
-"""Loader of each kind of file; later kinds (objectives, sweeps) register here."""
+"""Loader of each kind of file (objectives and sweeps are added below)."""
 
 
 def load_any(path):
@@ -487,3 +487,236 @@ def load_any(path):
     if kind not in LOADERS:
         raise ConfigError(path, None, f"{kind} files are not supported by this version")
     return kind, LOADERS[kind](path)
+
+
+# ----------------------------------------------------------------------------------------------
+# Objectives
+
+
+def load_objective(path):
+    """Read an objective file (``configs/objectives/balanced.toml``) into a tuning Objective.
+
+    Returns ``(objective, design)`` where ``design`` holds ``n_factor`` and ``ms_max``.
+    """
+    from bluerov_cli.tuning import SELECT_RULES, Objective
+
+    top = Table(read_toml(path), path)
+    name = top.string("name", Path(path).stem)
+    top.string("description", "")
+    select = top.string("select", "max-integral-gain", choices=SELECT_RULES)
+    bounds = top.table("bounds", required=True)
+    values = {key: bounds.number(key, minimum=0) for key in
+              ("rise_time_max_s", "settling_time_max_s", "overshoot_max_pct",
+               "gain_margin_min_db")}
+    bounds.finish()
+    grid = top.table("grid")
+    bandwidth = grid.vector("bandwidth_rad_s", [0.3, 3.0, 12], minimum=0)
+    phase = grid.vector("phase_margin_deg", [40.0, 80.0, 9], minimum=0)
+    grid.finish()
+    design_table = top.table("design")
+    design = {"n_factor": design_table.number("n_factor", 100.0, positive=True),
+              "ms_max": design_table.number("ms_max", 2.0, minimum=1.0),
+              "alphas": _alphas(design_table)}
+    design_table.finish()
+    top.finish()
+    try:
+        objective = Objective(name=name, select=select,
+                              bandwidth_grid=(bandwidth[0], bandwidth[1], int(bandwidth[2])),
+                              phase_margin_grid=(phase[0], phase[1], int(phase[2])), **values)
+    except ValueError as exc:
+        raise ConfigError(path, "grid", str(exc)) from None
+    return objective, design
+
+
+def _alphas(table: Table) -> tuple:
+    """``design.alphas``: free-parameter choices tried in turn, "max-integral-gain" or numbers."""
+    values = table.raw("alphas", ["max-integral-gain"])
+    if not isinstance(values, list) or not values:
+        raise table.error("alphas", "must be a non-empty list")
+    out = []
+    for value in values:
+        if value == "max-integral-gain":
+            out.append(value)
+        elif isinstance(value, int | float) and not isinstance(value, bool) \
+                and math.isfinite(value) and value > 0:
+            out.append(float(value))
+        else:
+            raise table.error("alphas", f'entries are "max-integral-gain" or positive numbers, '
+                              f"got {value!r}")
+    return tuple(out)
+
+
+def resolve_objective(value, *, base=None):
+    """An objective given as a name of ``configs/objectives/`` or a file path."""
+    candidate = Path(value)
+    if candidate.suffix != ".toml":
+        shipped = Path(__file__).resolve().parent.parent / "configs" / "objectives"
+        candidate = shipped / f"{value}.toml"
+    elif base is not None and not candidate.is_absolute():
+        candidate = Path(base).parent / candidate
+    if not candidate.is_file():
+        raise ConfigError(candidate, None, f"objective not found: {value}")
+    return candidate.resolve()
+
+
+# ----------------------------------------------------------------------------------------------
+# Sweeps
+
+GRID_KEYS = ("speed_mps", "heading_deg", "cv", "correlation_time_s", "noise", "gains")
+"""Case keys a sweep grid may vary."""
+
+TIMESERIES_CHOICES = ("none", "first-sample", "all")
+
+
+@dataclass(frozen=True)
+class SweepObjective:
+    """One tuning objective of a sweep: the base gains it uses and how to make them.
+
+    Attributes
+    ----------
+    name : str
+    gains_path : Path
+        Base-case gains for this objective (may not exist yet when ``objective_path`` is given).
+    objective_path : Path or None
+        Objective file used to tune the gains on the base case when the gains file is missing.
+    """
+
+    name: str
+    gains_path: Path
+    objective_path: Path | None
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A sweep file, resolved.
+
+    Attributes
+    ----------
+    name, description : str
+    path : Path
+    cases : tuple of Case
+    objectives : tuple of SweepObjective
+        Empty: each case runs with its own gains file (objective ``case``).
+    base_case : Case or None
+        Where missing objective gains are tuned.
+    samples : int
+        Monte Carlo samples per case, objective and grid point.
+    seed : int
+    grid : dict
+        Case key -> tuple of values (cartesian product); empty for no grid.
+    timeseries : str
+        Which scenarios keep their time series: ``none``, ``first-sample`` or ``all``.
+    duration_s : float or None
+        Overrides the cases' duration.
+    """
+
+    name: str
+    description: str
+    path: Path
+    cases: tuple
+    objectives: tuple
+    base_case: Case | None
+    samples: int
+    seed: int
+    grid: dict
+    timeseries: str
+    duration_s: float | None
+
+
+def _expand_case_patterns(table: Table, patterns) -> list[Path]:
+    if isinstance(patterns, str):
+        patterns = [patterns]
+    if not isinstance(patterns, list) or not patterns or not all(isinstance(p, str) for p in patterns):
+        raise table.error("cases", "must be a non-empty list of case files or glob patterns")
+    found = []
+    for pattern in patterns:
+        matches = sorted(table.path.parent.glob(pattern)) if any(ch in pattern for ch in "*?[") \
+            else [table.path.parent / pattern]
+        matches = [m.resolve() for m in matches if m.is_file()]
+        if not matches:
+            raise table.error("cases", f"{pattern!r} matches no file")
+        found.extend(m for m in matches if m not in found)
+    return found
+
+
+def load_sweep(path) -> Sweep:
+    """Read and validate a sweep file (format: README, "Sweeps")."""
+    path = Path(path).resolve() if Path(path).exists() else Path(path)
+    top = Table(read_toml(path), path)
+    name = top.string("name", path.stem)
+    description = top.string("description", "")
+    case_paths = _expand_case_patterns(top, top.raw("cases"))
+    if "cases" not in top.data:
+        raise top.error("cases", "missing value")
+    cases = tuple(load_case(p) for p in case_paths)
+    samples = top.integer("samples", 1, minimum=1)
+    seed = top.integer("seed", 1, minimum=0)
+    timeseries = top.string("timeseries", "first-sample", choices=TIMESERIES_CHOICES)
+    duration = top.number("duration_s", None, positive=True)
+    base_path = top.path_value("base_case")
+    base_case = load_case(base_path) if base_path is not None else None
+
+    objectives = []
+    table = top.table("objectives")
+    for objective_name in table.data:
+        entry = table.table(objective_name)
+        objective_path = entry.string("objective")
+        objective_path = (resolve_objective(objective_path, base=path)
+                          if objective_path is not None else None)
+        gains_value = entry.string("gains", required=True)
+        gains_path = (path.parent / gains_value).resolve()
+        if not gains_path.is_file():
+            if objective_path is None:
+                raise entry.error("gains", f"file not found: {gains_value}")
+            if base_case is None:
+                raise entry.error("gains", f"{gains_value} is missing; tuning it needs base_case")
+        else:
+            load_gains(gains_path)
+        entry.finish()
+        objectives.append(SweepObjective(objective_name, gains_path, objective_path))
+    table.finish()
+
+    grid = {}
+    grid_table = top.table("grid")
+    if "grid" in top.data and not grid_table.data:
+        raise top.error("grid", "empty grid: give at least one key, or leave [grid] out")
+    for key, values in grid_table.data.items():
+        if key not in GRID_KEYS:
+            raise grid_table.error(key, f"unknown case key; a grid varies {', '.join(GRID_KEYS)}")
+        if not isinstance(values, list) or not values:
+            raise grid_table.error(key, "must be a non-empty list")
+        grid[key] = tuple(_grid_value(grid_table, key, v) for v in values)
+        grid_table.raw(key)
+    if "gains" in grid and objectives:
+        raise grid_table.error("gains", "a sweep varies gains either by objectives or by grid")
+    grid_table.finish()
+    top.finish()
+    return Sweep(name=name, description=description, path=path, cases=cases,
+                 objectives=tuple(objectives), base_case=base_case, samples=samples, seed=seed,
+                 grid=grid, timeseries=timeseries, duration_s=duration)
+
+
+def _grid_value(table: Table, key: str, value):
+    if key == "noise":
+        if not isinstance(value, str) or value not in NOISE_LEVELS:
+            raise table.error(key, f"noise levels are {', '.join(NOISE_LEVELS)}; got {value!r}")
+        return value
+    if key == "gains":
+        if not isinstance(value, str):
+            raise table.error(key, f"must list gains files, got {value!r}")
+        resolved = (table.path.parent / value).resolve()
+        if not resolved.is_file():
+            raise table.error(key, f"file not found: {value}")
+        load_gains(resolved)
+        return resolved
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise table.error(key, f"must hold finite numbers, got {value!r}")
+    value = float(value)
+    if key in ("speed_mps", "cv") and value < 0:
+        raise table.error(key, f"values must be at least 0, got {value:g}")
+    if key == "correlation_time_s" and value <= 0:
+        raise table.error(key, f"values must be positive, got {value:g}")
+    return value
+
+
+LOADERS.update({"objective": load_objective, "sweep": load_sweep})

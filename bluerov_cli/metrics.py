@@ -165,7 +165,12 @@ _SWEEP_PAD = 100.0
 
 
 def _as_siso_tf(system, name="loop"):
-    """A continuous-time SISO LTI system as a :class:`control.TransferFunction`."""
+    """A continuous-time SISO LTI system as a :class:`control.TransferFunction`.
+
+    Leading zero coefficients are dropped, and so are factors ``s`` common to numerator and
+    denominator (exact zeros only), e.g. the integrator of a PID with ``Ki = 0``, so that they do
+    not appear as closed-loop poles at the origin.
+    """
     import control
 
     if not isinstance(system, control.LTI):
@@ -176,11 +181,17 @@ def _as_siso_tf(system, name="loop"):
     if system.isdtime(strict=True):
         raise ValueError(f"{name} must be continuous-time")
     tf = control.tf(system)
-    num, den = np.atleast_1d(np.trim_zeros(np.asarray(tf.num[0][0], dtype=float), "f")), \
-        np.atleast_1d(np.trim_zeros(np.asarray(tf.den[0][0], dtype=float), "f"))
-    if len(num) > len(den):
+    num = np.trim_zeros(np.asarray(tf.num[0][0], dtype=float), "f")
+    den = np.trim_zeros(np.asarray(tf.den[0][0], dtype=float), "f")
+    if den.size == 0 or not np.all(np.isfinite(den)) or not np.all(np.isfinite(num)):
+        raise ValueError(f"{name} has an invalid denominator or non-finite coefficients")
+    if num.size == 0:
+        num = np.zeros(1)
+    if num.size > den.size:
         raise ValueError(f"{name} must be proper (numerator degree <= denominator degree)")
-    return tf
+    while num.size > 1 and den.size > 1 and num[-1] == 0.0 and den[-1] == 0.0:
+        num, den = num[:-1], den[:-1]
+    return control.tf(num, den)
 
 
 def _tf_response(tf):
@@ -197,15 +208,15 @@ def _tf_response(tf):
 
 
 def _characteristic_frequencies(*root_sets):
-    """Moduli and imaginary parts [rad/s] of the non-zero roots, the scales a sweep must cover."""
-    values = []
-    for roots in root_sets:
-        roots = np.asarray(roots, dtype=complex).ravel()
-        roots = roots[np.isfinite(roots)]
-        values.append(np.abs(roots))
-        values.append(np.abs(roots.imag))
+    """Moduli [rad/s] of the non-zero roots, the scales a sweep must cover.
+
+    A lightly damped pole pair has ``|p|`` close to its resonance; imaginary parts are not used
+    because repeated real roots come out of root finding with spurious small ones.
+    """
+    values = [np.abs(np.asarray(roots, dtype=complex).ravel()) for roots in root_sets]
     values = np.concatenate(values) if values else np.zeros(0)
-    return values[values > 1e-12 * max(1.0, float(np.max(values, initial=0.0)))]
+    values = values[np.isfinite(values)]
+    return values[values > 1e-8 * float(np.max(values, initial=0.0))]
 
 
 def _sweep(characteristic, *, pad=_SWEEP_PAD, per_decade=_PER_DECADE):
@@ -304,6 +315,8 @@ def loop_margins(loop) -> dict:
             sides, 100 points per decade) refined at its largest local maxima.
         ``ms_rad_s``
             Frequency of the peak sensitivity [rad/s].
+        ``n_gain_crossovers``
+            Number of frequencies where ``|L(j w)|`` crosses 1 [-].
         ``closed_loop_stable``
             Whether every pole of ``L/(1 + L)`` lies in the open left half-plane.
     """
@@ -342,6 +355,7 @@ def loop_margins(loop) -> dict:
         "crossover_rad_s": float(crossover),
         "ms": float(ms),
         "ms_rad_s": float(ms_rad_s),
+        "n_gain_crossovers": int(wgc.size),
         "closed_loop_stable": stable,
     }
 
@@ -355,22 +369,38 @@ T_FINAL_MARGIN = 1.5
 T_FINAL_CAP_RAD = 2000.0
 """Cap of the automatic record, in radians of the crossover frequency: ``t_final <= 2000/w_c``."""
 
-SAMPLES_PER_RADIAN = 20.0
-"""Automatic sampling: ``dt = 1/(20 w)``, ``w`` the faster of the crossover frequency and the
-oscillation frequency of any mode that matters."""
+SAMPLES_PER_RADIAN = 10.0
+"""Sampling ``dt = 1/(10 w)`` over the first ``20/w_c`` (rise and first overshoot), ``w`` the
+faster of the crossover frequency and the modulus of any pole whose mode shows then."""
 
-N_POINTS_RANGE = (1001, 20001)
-"""Bounds of the automatic number of samples."""
+TAIL_SAMPLES_PER_RADIAN = 4.0
+"""Sampling ``dt = 1/(4 |p|)`` (25 samples per period) afterwards, ``p`` the fastest pole whose
+mode still shows; the settling time is interpolated on it."""
+
+SEGMENT_POINTS_MAX = 20001
+"""Cap of the samples of one uniform piece of the record."""
 
 
-def _step_horizon(closed_loop, final, crossover):
-    """Automatic record length [s] and sample count of a stable closed loop's step response.
+def _step_time_grids(closed_loop, final, crossover):
+    """Automatic sample times [s] of a stable closed loop's unit step response.
 
-    The step response is ``y(t) = y_final + sum_i c_i exp(p_i t)`` with ``c_i`` the residue of
-    ``T(s)/s`` at the closed-loop pole ``p_i``. The record ends ``T_FINAL_MARGIN`` times after the
-    bound ``sum_i |c_i| exp(Re p_i t)`` has fallen below ``SETTLED_FRACTION_OF_BAND`` of the 2 %
-    settling band, so that the settling time lies inside it; slow poles whose residue is already
-    below that level (near pole-zero cancellations of the integral action) do not lengthen it.
+    The step response is ``y(t) = y_final + sum_i c_i exp(p_i t)``, ``c_i`` the residue of
+    ``T(s)/s`` at the closed-loop pole ``p_i``. Mode ``i`` shows until ``|c_i| exp(Re p_i t)``
+    falls below its share of a tenth of the 2 % settling band; the record ends
+    ``T_FINAL_MARGIN`` times after the last mode stops showing (capped at
+    ``T_FINAL_CAP_RAD/w_c``), so the settling time lies inside it. Slow poles whose residue is
+    negligible (near-cancellations by the PID zero) do not lengthen it. Repeated poles, whose
+    residues are undefined, count with unit residue and twice the time.
+
+    The record is cut into pieces, each sampled uniformly: finely over the first ``20/w_c``,
+    then with the ``dt`` of the fastest mode still showing, so that a slow tail does not cost
+    the samples that the rise needs.
+
+    Returns
+    -------
+    list of (float, numpy.ndarray)
+        ``(t_start, grid)``: a uniform grid from 0 of which the samples after ``t_start`` are
+        kept.
     """
     num = np.asarray(closed_loop.num[0][0], dtype=float)
     den = np.asarray(closed_loop.den[0][0], dtype=float)
@@ -378,24 +408,39 @@ def _step_horizon(closed_loop, final, crossover):
     with np.errstate(divide="ignore", invalid="ignore"):
         residues = np.polyval(num, poles) / (poles * np.polyval(np.polyder(den), poles))
     decay = -poles.real
-    band = SETTLED_FRACTION_OF_BAND * SETTLING_FRACTION * abs(final)
-    share = band / max(len(poles), 1)
-    if np.all(np.isfinite(residues)) and band > 0:
-        amplitude = np.abs(residues)
-        with np.errstate(divide="ignore"):
-            times = np.where(amplitude > share, np.log(amplitude / share) / decay, 0.0)
-        horizon = float(np.max(times, initial=0.0))
-        important = amplitude > share
-    else:
-        # Repeated poles: the residues are undefined; fall back on the slowest pole alone.
-        horizon = 20.0 / float(np.min(decay))
-        important = np.ones(poles.shape, dtype=bool)
+    share = SETTLED_FRACTION_OF_BAND * SETTLING_FRACTION * abs(final) / max(len(poles), 1)
+    factor = 1.0
+    if not (np.all(np.isfinite(residues)) and share > 0):
+        residues, factor = np.ones(poles.shape), 2.0
+        share = share if share > 0 else SETTLED_FRACTION_OF_BAND * SETTLING_FRACTION
+    amplitude = np.abs(residues)
+    visible = amplitude > share
+    with np.errstate(divide="ignore"):
+        shows_until = np.where(visible, factor * np.log(amplitude / share) / decay, 0.0)
     reference = crossover if np.isfinite(crossover) and crossover > 0 else float(np.min(decay))
-    t_final = min(T_FINAL_MARGIN * horizon, T_FINAL_CAP_RAD / reference)
-    fastest = max(reference, float(np.max(np.abs(poles.imag[important]), initial=0.0)))
-    dt = 1.0 / (SAMPLES_PER_RADIAN * fastest)
-    n_points = int(np.clip(np.ceil(t_final / dt) + 1, *N_POINTS_RANGE))
-    return t_final, n_points
+    t_final = min(T_FINAL_MARGIN * float(np.max(shows_until, initial=0.0)),
+                  T_FINAL_CAP_RAD / reference)
+    # (until when, how fine): the rise window, then each visible mode for as long as it shows.
+    rise_window = 20.0 / reference
+    modes = [(T_FINAL_MARGIN * t, abs(p))
+             for t, p in zip(shows_until[visible], poles[visible], strict=True)]
+    needs = [(rise_window, 1.0 / (SAMPLES_PER_RADIAN * reference))]
+    needs += [(min(t, rise_window), 1.0 / (SAMPLES_PER_RADIAN * w)) for t, w in modes]
+    needs += [(t, 1.0 / (TAIL_SAMPLES_PER_RADIAN * w)) for t, w in modes]
+    ends = sorted({min(t, t_final) for t, _ in needs} | {t_final})
+    segments = []  # [start, end, dt]; a piece less than twice as coarse joins the one before
+    start = 0.0
+    for end in ends:
+        if end <= start:
+            continue
+        dt = min((d for t, d in needs if t >= end), default=t_final / 500.0)
+        if segments and dt < 2.0 * segments[-1][2]:
+            segments[-1][1] = end  # not worth another response
+        else:
+            segments.append([start, end, dt])
+        start = end
+    return [(begin, np.linspace(0.0, end, int(min(np.ceil(end / dt), SEGMENT_POINTS_MAX - 1)) + 1))
+            for begin, end, dt in segments]
 
 
 def _closed_loop_step_metrics(loop, margins, *, t_final=None, n_points=None):
@@ -407,20 +452,31 @@ def _closed_loop_step_metrics(loop, margins, *, t_final=None, n_points=None):
         out.update(rise_time_s=np.nan, settling_time_s=np.nan, overshoot_pct=np.nan,
                    t_final_s=np.nan)
         return out
-    closed_loop = control.feedback(loop, 1)
+    closed_loop = control.feedback(_as_siso_tf(loop), 1)
     final = float(np.real(closed_loop.dcgain()))
-    auto_t, auto_n = _step_horizon(closed_loop, final, margins["crossover_rad_s"])
-    t_final = auto_t if t_final is None else float(t_final)
-    n_points = auto_n if n_points is None else int(n_points)
-    if not (np.isfinite(t_final) and t_final > 0):
-        raise ValueError(f"t_final must be positive, got {t_final}")
-    if n_points < 3:
-        raise ValueError(f"n_points must be at least 3, got {n_points}")
-    t = np.linspace(0.0, t_final, n_points)
-    response = control.step_response(closed_loop, t)
-    y = np.asarray(response.outputs, dtype=float).reshape(-1)
+    grids = _step_time_grids(closed_loop, final, margins["crossover_rad_s"])
+    if t_final is not None or n_points is not None:
+        t_final = grids[-1][1][-1] if t_final is None else float(t_final)
+        if n_points is None:
+            n_points = sum(int(np.count_nonzero(g > begin)) for begin, g in grids) + 1
+        n_points = int(n_points)
+        if not (np.isfinite(t_final) and t_final > 0):
+            raise ValueError(f"t_final must be positive, got {t_final}")
+        if n_points < 3:
+            raise ValueError(f"n_points must be at least 3, got {n_points}")
+        grids = [(0.0, np.linspace(0.0, t_final, n_points))]
+
+    # python-control needs equal steps: one response per piece, each exact at its samples
+    # (the discretisation of a constant input is exact), joined where the pieces meet.
+    t_parts, y_parts = [], []
+    for begin, grid in grids:
+        y = np.asarray(control.step_response(closed_loop, grid).outputs, dtype=float).reshape(-1)
+        keep = grid > begin if t_parts else np.ones(grid.size, dtype=bool)
+        t_parts.append(grid[keep])
+        y_parts.append(y[keep])
+    t, y = np.concatenate(t_parts), np.concatenate(y_parts)
     out.update(step_metrics(t, y, final, initial=0.0))
-    out["t_final_s"] = t_final
+    out["t_final_s"] = float(t[-1])
     return out
 
 
@@ -439,16 +495,19 @@ def linear_step_metrics(plant, gains, *, t_final=None, n_points=None) -> dict:
     gains : bluerov_cli.pid.PIDGains
         The controller.
     t_final : float, optional
-        Length of the record [s]. By default it is chosen from the closed-loop poles and their
-        residues in the step response: 1.5 times the time after which all modes together are
-        below a tenth of the 2 % settling band (so slow poles that barely show in the response,
-        as near a PID zero, do not stretch it), capped at ``2000/w_c`` with ``w_c`` the gain
-        crossover [rad/s]. A response still outside the band at the end of the record has an
-        infinite settling time.
+        Length of the record [s]. By default it is chosen from the closed-loop poles ``p_i`` and
+        their residues ``c_i`` in the step response ``y = y_final + sum c_i exp(p_i t)``: 1.5
+        times the time after which every mode is below its share of a tenth of the 2 % settling
+        band, so that the response has settled inside the record; the slowest pole that shows
+        in the response sets it, while slow poles with negligible residue (near-cancellations by
+        the PID zero) do not. Capped at ``2000/w_c``, ``w_c`` the gain crossover [rad/s]. A
+        response still outside the band at the end of the record has an infinite settling time.
     n_points : int, optional
-        Number of uniform samples. By default ``t_final/dt + 1`` with ``dt = 1/(20 w)``, ``w``
-        the faster of ``w_c`` and the oscillation frequency of any visible mode [rad/s], clipped
-        to [1001, 20001].
+        Number of uniform samples over ``[0, t_final]``. By default the record is made of
+        uniform pieces: ``dt = 1/(10 w)`` [s] over the first ``20/w_c`` (``w`` the faster of
+        ``w_c`` and the modulus of any pole whose mode shows then [rad/s]), afterwards
+        ``dt = 1/(4 |p|)`` for the fastest pole ``p`` whose mode still shows. Giving ``t_final``
+        or ``n_points`` selects a single uniform grid.
 
     Returns
     -------

@@ -149,3 +149,322 @@ def write_run_plots(folder, result, *, title) -> list:
         save(fig, folder / name)
         paths.append(folder / name)
     return paths
+
+
+AXIS_TITLES = {"surge": "surge (x)", "sway": "sway (y)", "yaw": "yaw (heading)"}
+
+
+def plot_loop_bode(loops: dict, *, margins: dict, axes=None, title=None):
+    """Bode plot of each axis's open loop ``L = C G`` with gain crossover and margins marked.
+
+    Parameters
+    ----------
+    loops : dict
+        ``{axis: control LTI}`` open loops.
+    margins : dict
+        ``{axis: loop_margins(...)}`` (crossover, phase margin, phase crossover, gain margin).
+    """
+    import control
+
+    names = list(loops)
+    if axes is None:
+        fig, grid = plt.subplots(2, len(names), figsize=(4.2 * len(names), 6.2), sharex="col",
+                                 squeeze=False)
+    else:
+        grid = np.asarray(axes).reshape(2, len(names))
+        fig = grid[0, 0].figure
+    for k, axis in enumerate(names):
+        m = margins[axis]
+        wc = m["crossover_rad_s"]
+        omega = np.logspace(np.log10(wc) - 3, np.log10(wc) + 3, 800)
+        response = control.frequency_response(loops[axis], omega)
+        mag_db = 20 * np.log10(np.abs(response.complex).ravel())
+        phase = np.degrees(np.unwrap(np.angle(response.complex).ravel()))
+        phase -= 360.0 * np.round((phase[np.argmin(np.abs(omega - wc))] + 180.0
+                                   - m["phase_margin_deg"]) / 360.0)
+        top, bottom = grid[0, k], grid[1, k]
+        top.semilogx(omega, mag_db, color="C0")
+        top.axhline(0.0, color="k", lw=0.8)
+        top.axvline(wc, color="C2", ls="--", lw=0.9)
+        top.set_title(AXIS_TITLES.get(axis, axis))
+        top.set_ylabel("|L| [dB]")
+        bottom.semilogx(omega, phase, color="C0")
+        bottom.axhline(-180.0, color="k", lw=0.8)
+        bottom.axvline(wc, color="C2", ls="--", lw=0.9)
+        bottom.annotate("", xy=(wc, -180.0 + m["phase_margin_deg"]), xytext=(wc, -180.0),
+                        arrowprops={"arrowstyle": "<->", "color": "C2"})
+        label = f"PM {m['phase_margin_deg']:.1f}° at {wc:.3g} rad/s"
+        wpc = m.get("phase_crossover_rad_s", math.nan)
+        if np.isfinite(m["gain_margin_db"]) and np.isfinite(wpc):
+            top.annotate("", xy=(wpc, -m["gain_margin_db"]), xytext=(wpc, 0.0),
+                         arrowprops={"arrowstyle": "<->", "color": "C3"})
+            top.axvline(wpc, color="C3", ls=":", lw=0.9)
+            label += f"\nGM {m['gain_margin_db']:.1f} dB at {wpc:.3g} rad/s"
+        else:
+            label += "\nGM inf"
+        bottom.text(0.03, 0.05, label, transform=bottom.transAxes, fontsize=8,
+                    bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+        bottom.set_xlabel("frequency [rad/s]")
+        bottom.set_ylabel("phase [deg]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_linear_steps(closed_loops: dict, *, axes=None, title=None, t_final=None, labels=None):
+    """Unit step responses of the closed loops ``T = L/(1 + L)``, one panel per axis.
+
+    ``closed_loops`` maps axis -> LTI, or axis -> list of LTIs (one line each, ``labels``).
+    """
+    import control
+
+    names = list(closed_loops)
+    fig, panels = _new_axes(axes, len(names), sharex=False, figsize=(9, 2.5 * len(names) + 0.6))
+    for ax, axis in zip(panels, names):
+        systems = closed_loops[axis]
+        systems = systems if isinstance(systems, list | tuple) else [systems]
+        for k, system in enumerate(systems):
+            response = control.step_response(system, T=t_final)
+            ax.plot(response.time, np.squeeze(response.outputs), color=f"C{k}", lw=1.2,
+                    label=None if labels is None else labels[k])
+        ax.axhline(1.0, color="k", ls="--", lw=0.8)
+        ax.set_ylabel(f"{AXIS_TITLES.get(axis, axis)} [-]")
+        ax.set_xlabel("time [s]")
+    if labels is not None:
+        panels[0].legend(loc="best", fontsize=8)
+    if title:
+        panels[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_linear_vs_nonlinear(closed_loops: dict, result, *, axes=None, title=None):
+    """The linear step response of each axis beside the nonlinear run of the same gains.
+
+    Both are normalised by the step (0 at the start, 1 at the set-point), so the difference the
+    paper warns of — current, saturation, coupling — shows directly.
+    """
+    import control
+
+    names = list(closed_loops)
+    fig, panels = _new_axes(axes, len(names), sharex=True)
+    t = result.time_s
+    sc = result.scenarios[0]
+    for ax, axis, name, i in zip(panels, names, ("x", "y", "psi"), range(3)):
+        y = result.signal(name)[:, 0]
+        step = sc.setpoint[i] - sc.initial_state[i]
+        response = control.step_response(closed_loops[axis], T=t)
+        ax.plot(t, np.squeeze(response.outputs), color="C0", lw=1.2, label="linear model")
+        ax.plot(t, (y - sc.initial_state[i]) / step, color="C1", lw=1.2,
+                label="nonlinear, with current")
+        ax.axhline(1.0, color="k", ls="--", lw=0.8)
+        ax.set_ylabel(f"{AXIS_TITLES[axis]} [-]")
+    panels[0].legend(loc="best", fontsize=8)
+    panels[-1].set_xlabel("time [s]")
+    if title:
+        panels[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def write_tuning_plots(folder, plants: dict, gains, margins: dict, trajectory, *, title):
+    """The figures of ``bluerov tune``: Bode plot with margins, linear step responses and, with a
+    nonlinear run, linear against nonlinear response."""
+    import control
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    loops = {axis: gains[axis].transfer_function() * plants[axis] for axis in plants}
+    closed = {axis: control.feedback(loop, 1) for axis, loop in loops.items()}
+    save(plot_loop_bode(loops, margins=margins, title=f"{title}: open loop"), folder / "bode.png")
+    save(plot_linear_steps(closed, title=f"{title}: linear step responses"), folder / "steps.png")
+    if trajectory is not None:
+        save(plot_linear_vs_nonlinear(closed, trajectory, title=f"{title}: linear vs nonlinear"),
+             folder / "linear-vs-nonlinear.png")
+
+
+# --- sweeps ---------------------------------------------------------------------------------
+
+STEP_PANELS = (("rise_time_s", "rise time [s]"), ("settling_time_s", "settling time [s]"),
+               ("overshoot_pct", "overshoot [%]"), ("gain_margin_db", "gain margin [dB]"))
+SERIES = {"x_m": "x [m]", "y_m": "y [m]", "psi_deg": "heading [deg]"}
+
+
+def plot_case_step_metrics(metrics, objective: str, *, axes=None, title=None):
+    """Step-response metrics per case for one objective (the paper's Figures 14-15).
+
+    Bars: the linear step response of each case's gains on its own linearised plant (what the
+    paper plots); dots: the same metric from the nonlinear run (median over samples), which the
+    paper does not show. Non-finite values (unstable, never settled) are marked with a cross at
+    the top of the panel.
+    """
+    frame = metrics[metrics["objective"] == objective]
+    cases = list(dict.fromkeys(frame["case"]))
+    axes_names = [a for a in ("surge", "sway", "yaw") if a in set(frame["axis"])]
+    if axes is None:
+        fig, grid = plt.subplots(2, 2, figsize=(13, 8.5))
+        panels = grid.ravel()
+    else:
+        panels = np.ravel(axes)
+        fig = panels[0].figure
+    width = 0.8 / max(len(axes_names), 1)
+    x = np.arange(len(cases))
+    for ax, (metric, label) in zip(panels, STEP_PANELS):
+        top = 0.0
+        for k, axis in enumerate(axes_names):
+            rows = frame[frame["axis"] == axis].groupby("case", sort=False)
+            linear = rows[f"linear_{metric}"].first().reindex(cases).to_numpy(dtype=float)
+            finite = np.where(np.isfinite(linear), linear, np.nan)
+            top = max(top, np.nanmax(np.r_[finite, 0.0]))
+            ax.bar(x + (k - (len(axes_names) - 1) / 2) * width, np.nan_to_num(finite), width,
+                   color=f"C{k}", label=f"{axis} (linear)")
+            bad = ~np.isfinite(linear)
+            if bad.any():
+                ax.plot(x[bad] + (k - (len(axes_names) - 1) / 2) * width,
+                        np.full(bad.sum(), 1.0), "x", color=f"C{k}", ms=9, mew=2,
+                        transform=ax.get_xaxis_transform())
+            if metric in frame:
+                nonlinear = rows[metric].median().reindex(cases).to_numpy(dtype=float)
+                shown = np.where(np.isfinite(nonlinear), nonlinear, np.nan)
+                ax.plot(x + (k - (len(axes_names) - 1) / 2) * width, shown, "o", color="k",
+                        ms=4, label="nonlinear run" if k == 0 else None)
+        ax.set_xticks(x, cases, rotation=35, ha="right", fontsize=8)
+        ax.set_ylabel(label)
+    panels[0].legend(fontsize=8, loc="best")
+    fig.suptitle(title or f"{objective}: step-response metrics per case "
+                 "(bars linear, dots nonlinear; x = unstable or not settled)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_case_series(series, variable: str, objectives, *, axes=None, title=None):
+    """One variable of every case (first sample), one panel per objective (Figures 16-18)."""
+    fig, panels = _new_axes(axes, len(objectives), sharex=True)
+    for ax, objective in zip(panels, objectives):
+        frame = series[(series["objective"] == objective) & (series["sample"] == 0)]
+        for k, (case, rows) in enumerate(frame.groupby("case", sort=False)):
+            ax.plot(rows["time_s"], rows[variable], lw=1.0, color=f"C{k % 10}", label=case)
+        ax.set_ylabel(SERIES.get(variable, variable))
+        ax.set_title(f"{objective}", fontsize=10)
+    panels[0].legend(fontsize=7, ncol=3, loc="best")
+    panels[-1].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def tuned_pairs(cases) -> list[tuple[str, str]]:
+    """``(fixed, tuned)`` case names that differ only by ``-fx-`` / ``-tn-``."""
+    names = set(cases)
+    return [(c.replace("-tn-", "-fx-"), c) for c in cases
+            if "-tn-" in c and c.replace("-tn-", "-fx-") in names]
+
+
+def plot_fixed_vs_tuned(series, variable: str, objective: str, *, axes=None, title=None):
+    """Fixed against re-tuned gains, one panel per case pair (Figures 19-21)."""
+    frame = series[(series["objective"] == objective) & (series["sample"] == 0)]
+    pairs = tuned_pairs(list(dict.fromkeys(frame["case"])))
+    fig, panels = _new_axes(axes, max(len(pairs), 1), sharex=True)
+    for ax, (fixed, tuned) in zip(panels, pairs):
+        for name, color, label in ((fixed, "C0", "fixed"), (tuned, "C1", "re-tuned")):
+            rows = frame[frame["case"] == name]
+            ax.plot(rows["time_s"], rows[variable], color=color, lw=1.0, label=f"{label}: {name}")
+        ax.set_ylabel(SERIES.get(variable, variable))
+        ax.legend(fontsize=7, loc="best")
+    panels[-1].set_xlabel("time [s]")
+    fig.suptitle(title or f"{objective}: fixed vs re-tuned gains, {SERIES.get(variable, variable)}")
+    fig.tight_layout()
+    return fig
+
+
+def plot_monte_carlo(series, case: str, objective: str, *, axes=None, title=None):
+    """Median and 5-95 % band over the samples of one case, x, y and heading."""
+    frame = series[(series["case"] == case) & (series["objective"] == objective)]
+    fig, panels = _new_axes(axes, 3, sharex=True)
+    for ax, variable in zip(panels, SERIES):
+        table = frame.pivot_table(index="time_s", columns="sample", values=variable)
+        _spread(ax, table.index.to_numpy(), table.to_numpy(), "C0", variable)
+        ax.set_ylabel(SERIES[variable])
+    panels[0].legend(fontsize=8, loc="best")
+    panels[-1].set_xlabel("time [s]")
+    panels[0].set_title(title or f"{case}, {objective}: {frame['sample'].nunique()} samples")
+    fig.tight_layout()
+    return fig
+
+
+def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=None, axes=None,
+                  title=None):
+    """Median of a metric over current speed × heading, one map per axis."""
+    frame = metrics if objective is None else metrics[metrics["objective"] == objective]
+    axes_names = [a for a in ("surge", "sway", "yaw") if a in set(frame["axis"])]
+    if axes is None:
+        fig, panels = plt.subplots(1, len(axes_names), figsize=(5.2 * len(axes_names), 4.4),
+                                   squeeze=False)
+        panels = panels[0]
+    else:
+        panels = np.ravel(axes)
+        fig = panels[0].figure
+    for ax, axis in zip(panels, axes_names):
+        rows = frame[frame["axis"] == axis]
+        table = rows.pivot_table(index="current_speed_mps", columns="current_heading_deg",
+                                 values=metric, aggfunc="median")
+        values = np.ma.masked_invalid(table.to_numpy(dtype=float))
+        mesh = ax.pcolormesh(np.arange(table.shape[1] + 1), np.arange(table.shape[0] + 1),
+                             values, cmap="viridis", shading="flat")
+        ax.set_xticks(np.arange(table.shape[1]) + 0.5, [f"{v:g}" for v in table.columns])
+        ax.set_yticks(np.arange(table.shape[0]) + 0.5, [f"{v:g}" for v in table.index])
+        ax.set_xlabel("current heading [deg]")
+        ax.set_ylabel("current speed [m/s]")
+        unit = rows["unit"].iloc[0] if "unit" in rows and len(rows) else ""
+        fig.colorbar(mesh, ax=ax, label=f"{metric} [{unit}]")
+        ax.set_title(axis)
+        for (r, c), v in np.ndenumerate(table.to_numpy(dtype=float)):
+            ax.text(c + 0.5, r + 0.5, f"{v:.2g}" if np.isfinite(v) else "–", ha="center",
+                    va="center", fontsize=7, color="w")
+    fig.suptitle(title or f"median {metric} over speed × heading"
+                 + (f" ({objective})" if objective else ""))
+    fig.tight_layout()
+    return fig
+
+
+def write_sweep_plots(folder, results_folder, metrics) -> list:
+    """Every figure a sweep's results support; returns the paths written."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+
+    def keep(fig, name):
+        save(fig, folder / name)
+        written.append(folder / name)
+
+    objectives = list(dict.fromkeys(metrics["objective"]))
+    grid_sweep = metrics.groupby(["current_speed_mps", "current_heading_deg"]).ngroups > 4
+    if grid_sweep:
+        for objective in objectives:
+            keep(plot_envelope(metrics, objective=objective), f"envelope-{objective}.png")
+    else:
+        for objective in objectives:
+            keep(plot_case_step_metrics(metrics, objective), f"step-metrics-{objective}.png")
+    series_path = Path(results_folder) / "timeseries.csv"
+    if series_path.is_file() and not grid_sweep:
+        series = pd.read_csv(series_path)
+        for variable in SERIES:
+            keep(plot_case_series(series, variable, objectives,
+                                  title=f"{SERIES[variable]} of every case"),
+                 f"cases-{variable.split('_')[0]}.png")
+            for objective in objectives:
+                if tuned_pairs(list(dict.fromkeys(series["case"]))):
+                    keep(plot_fixed_vs_tuned(series, variable, objective),
+                         f"fixed-vs-tuned-{objective}-{variable.split('_')[0]}.png")
+        if series["sample"].nunique() > 1:
+            for (case, objective), _ in series.groupby(["case", "objective"], sort=False):
+                keep(plot_monte_carlo(series, case, objective),
+                     f"monte-carlo-{case}-{objective}.png")
+    return written

@@ -1,0 +1,214 @@
+"""Loop margins and linear closed-loop step metrics (bluerov_cli.metrics, DESIGN §5)."""
+
+import math
+
+import control
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from bluerov_cli.metrics import linear_step_metrics, loop_margins
+from bluerov_cli.pid import PIDGains
+
+s = control.tf("s")
+
+
+def dense_peak_sensitivity(loop, lo, hi, n=400_001):
+    """Brute-force ``max |1/(1 + L(j w))|`` on a dense logarithmic grid."""
+    omega = np.geomspace(lo, hi, n)
+    return float(np.max(np.abs(1.0 / (1.0 + loop(1j * omega)))))
+
+
+# --- loop_margins ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("k", [1.5, 2.0, 4.0, 7.0])
+def test_gain_and_phase_margin_of_third_order_lag(k):
+    loop = k / (s + 1) ** 3
+    m = loop_margins(loop)
+    # Hand-derived: arg L = -3 atan(w) = -180 deg at w = sqrt(3), where |L| = k/8, so GM = 8/k.
+    assert_allclose(m["phase_crossover_rad_s"], math.sqrt(3.0), rtol=1e-9)
+    assert_allclose(m["gain_margin_db"], 20 * math.log10(8.0 / k), rtol=1e-9)
+    # |L(j w)| = 1 at w = sqrt(k^(2/3) - 1); PM = 180 - 3 atan(w).
+    wc = math.sqrt(k ** (2.0 / 3.0) - 1.0)
+    assert_allclose(m["crossover_rad_s"], wc, rtol=1e-9)
+    assert_allclose(m["phase_margin_deg"], 180.0 - 3.0 * math.degrees(math.atan(wc)), atol=1e-7)
+    assert m["closed_loop_stable"] is True  # Routh: stable for k < 8
+
+
+def test_gain_margin_of_loop_with_integrator():
+    k = 0.5
+    loop = k / (s * (s + 1) ** 2)
+    m = loop_margins(loop)
+    # Hand-derived: arg L = -90 - 2 atan(w) = -180 at w = 1, |L(j1)| = k/2, so GM = 2/k.
+    assert_allclose(m["phase_crossover_rad_s"], 1.0, rtol=1e-9)
+    assert_allclose(m["gain_margin_db"], 20 * math.log10(2.0 / k), rtol=1e-9)
+    assert m["closed_loop_stable"] is True
+
+
+def test_unstable_loop_has_no_gain_margin_above_one():
+    # k = 10 > 8: the only phase crossing has 1/|L| = 0.8 < 1 (a gain reduction, not a margin).
+    m = loop_margins(10.0 / (s + 1) ** 3)
+    assert m["gain_margin_db"] == math.inf
+    assert math.isnan(m["phase_crossover_rad_s"])
+    assert m["closed_loop_stable"] is False
+    assert m["phase_margin_deg"] < 0
+
+
+def test_gain_reduction_margins_are_skipped():
+    # The paper's balanced yaw gains (Table 4) on the yaw plant: a conditionally stable loop with
+    # a phase crossing where the gain may only drop (k < 1) and one where it may grow (k > 1).
+    gains = PIDGains(0.0084, 0.000043, 0.3632, 100.52)
+    plant = 2 * math.pi / (s + 2 * math.pi) / (s * 0.402 * s)
+    loop = gains.transfer_function() * plant
+    all_gm = control.stability_margins(loop, returnall=True)[0]
+    assert np.any(all_gm < 1) and np.any(all_gm > 1)
+    expected = 20 * math.log10(np.min(all_gm[all_gm > 1]))
+    m = loop_margins(loop)
+    assert_allclose(m["gain_margin_db"], expected, rtol=1e-12)
+    assert m["gain_margin_db"] > 0
+    assert m["closed_loop_stable"] is True
+
+
+def test_type_two_loop_without_phase_crossing_has_infinite_gain_margin():
+    # arg L = -180 + atan(w/0.5) - atan(w/5) > -180 for all w > 0: the gain may grow unboundedly.
+    loop = 2.0 * (s + 0.5) / (s**2 * (s + 5.0))
+    m = loop_margins(loop)
+    assert m["gain_margin_db"] == math.inf
+    assert m["closed_loop_stable"] is True
+
+
+@pytest.mark.parametrize(
+    "loop, lo, hi",
+    [
+        (2.0 / (s + 1) ** 3, 1e-3, 1e3),
+        (4.0 / (s + 1) ** 3, 1e-3, 1e3),
+        (PIDGains(2.72, 0.985, 1.72, 114.3).transfer_function() / (s + 1) ** 3, 1e-3, 1e4),
+        (PIDGains(1.0, 0.8, 0.5, 50.0).transfer_function()
+         * control.tf(*control.pade(0.5, 5)) / (2 * s + 1), 1e-3, 1e4),
+        # Lightly damped resonance at 10 rad/s (damping ratio 0.01): a narrow peak of |S|.
+        (0.5 / (s * (s**2 / 100 + 0.002 * s + 1)), 1e-2, 1e3),
+    ],
+    ids=["lag3-k2", "lag3-k4", "lag3-pidtune", "pade-pid", "resonance"],
+)
+def test_peak_sensitivity_matches_dense_sweep(loop, lo, hi):
+    m = loop_margins(loop)
+    dense = dense_peak_sensitivity(loop, lo, hi)
+    # The sweep cannot exceed the true peak; the refined peak must not fall below the sweep.
+    assert m["ms"] >= dense * (1 - 1e-12)
+    assert_allclose(m["ms"], dense, rtol=1e-6)
+
+
+def test_peak_sensitivity_of_third_order_lag_by_hand():
+    # For L = 2/(s+1)^3, |1 + L|^2 is smallest at w^2 = 1.5: |(1 + jw)^3 + 2| / |1 + jw|^3 = 0.6
+    # there, so Ms = 1/0.6.
+    m = loop_margins(2.0 / (s + 1) ** 3)
+    assert_allclose(m["ms"], 1.0 / 0.6, rtol=1e-9)
+    assert_allclose(m["ms_rad_s"], math.sqrt(1.5), rtol=1e-4)
+
+
+def test_state_space_loop_gives_the_same_margins():
+    loop = PIDGains(2.72, 0.985, 1.72, 114.3).transfer_function() / (s + 1) ** 3
+    from_tf, from_ss = loop_margins(loop), loop_margins(control.ss(loop))
+    for key in ("gain_margin_db", "phase_margin_deg", "crossover_rad_s", "ms"):
+        assert_allclose(from_ss[key], from_tf[key], rtol=1e-7)
+    assert from_ss["closed_loop_stable"] is from_tf["closed_loop_stable"] is True
+
+
+@pytest.mark.parametrize("bad", [np.eye(2), control.ss(np.eye(2), np.eye(2), np.eye(2), 0),
+                                 control.tf([1], [1, 1], 0.1), control.tf([1, 0, 0], [1, 1])])
+def test_loop_margins_rejects_what_is_not_a_continuous_siso_proper_loop(bad):
+    with pytest.raises(ValueError):
+        loop_margins(bad)
+
+
+# --- linear_step_metrics --------------------------------------------------------------------------
+
+W_F = 2 * math.pi  # propulsion low-pass, 1 Hz (Section 4.1 of the paper)
+DOUBLE_INTEGRATOR_SURGE = W_F / (s + W_F) / (s * 21.13 * s)  # still water: d = 0
+
+DESIGNS = {
+    # MATLAB's documented pidtune(1/(s+1)^3, 'PIDF', 1.0) result.
+    "lag3-pidtune": (1 / (s + 1) ** 3, PIDGains(2.72, 0.985, 1.72, 1 / 0.00875)),
+    # The paper's balanced surge gains (Table 4) on the still-water surge plant.
+    "surge-paper": (DOUBLE_INTEGRATOR_SURGE, PIDGains(3.4619, 0.0275, 21.157, 109.48)),
+    "pade-pid": (control.tf(*control.pade(0.5, 5)) / (2 * s + 1), PIDGains(1.0, 0.8, 0.5, 50.0)),
+    # Strong integral action on the surge plant at the operating point: a long oscillating tail.
+    "surge-high-ki": (W_F / (s + W_F) / (s * (21.13 * s + 23.116)),
+                      PIDGains(28.83, 56.15, 67.77, 100.0)),
+}
+
+
+@pytest.mark.parametrize("name", list(DESIGNS))
+def test_step_metrics_agree_with_step_info(name):
+    plant, gains = DESIGNS[name]
+    metrics = linear_step_metrics(plant, gains)
+    closed = control.feedback(gains.transfer_function() * plant, 1)
+    t = np.linspace(0.0, metrics["t_final_s"], 40_001)
+    info = control.step_info(closed, T=t)
+    one_sample = t[1]
+    assert metrics["closed_loop_stable"] is True
+    assert_allclose(metrics["rise_time_s"], info["RiseTime"], rtol=0.01, atol=one_sample)
+    # step_info's band is 2 % of the final value, the paper's 2 % of the peak error; they differ
+    # where the response undershoots first (the Pade delay: peak error 1.054, 0.6 % apart).
+    assert_allclose(metrics["settling_time_s"], info["SettlingTime"], rtol=0.01, atol=one_sample)
+    assert_allclose(metrics["overshoot_pct"], info["Overshoot"], rtol=0.01, atol=0.01)
+    # The automatic record is long enough: the response settles well inside it.
+    assert metrics["settling_time_s"] < 0.8 * metrics["t_final_s"]
+
+
+def test_step_metrics_include_the_loop_margins():
+    plant, gains = DESIGNS["lag3-pidtune"]
+    metrics = linear_step_metrics(plant, gains)
+    margins = loop_margins(gains.transfer_function() * plant)
+    for key, value in margins.items():
+        assert metrics[key] == value
+    # MATLAB's pidtune reports 60 deg phase margin at 1 rad/s for these (rounded) gains.
+    assert_allclose(metrics["crossover_rad_s"], 1.0, rtol=0.01)
+    assert_allclose(metrics["phase_margin_deg"], 60.0, atol=0.1)
+
+
+def test_explicit_grid_gives_the_same_metrics():
+    plant, gains = DESIGNS["lag3-pidtune"]
+    auto = linear_step_metrics(plant, gains)
+    fixed = linear_step_metrics(plant, gains, t_final=30.0, n_points=30_001)
+    assert fixed["t_final_s"] == 30.0
+    for key in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+        assert_allclose(fixed[key], auto[key], rtol=2e-3)
+
+
+def test_state_space_plant_gives_the_same_metrics():
+    plant, gains = DESIGNS["pade-pid"]
+    from_tf, from_ss = linear_step_metrics(plant, gains), linear_step_metrics(
+        control.ss(plant), gains)
+    for key in ("rise_time_s", "settling_time_s", "overshoot_pct", "ms"):
+        assert_allclose(from_ss[key], from_tf[key], rtol=1e-6)
+
+
+def test_unstable_closed_loop_gives_nan_step_metrics():
+    metrics = linear_step_metrics(1 / (s + 1) ** 3, PIDGains(10.0, 5.0, 0.0, 100.0))
+    assert metrics["closed_loop_stable"] is False
+    for key in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+        assert math.isnan(metrics[key])
+
+
+def test_pd_controller_settles_to_the_closed_loop_dc_gain():
+    # Without integral action the output settles at T(0) = Kp/(1 + Kp), not at 1.
+    kp = 2.0
+    metrics = linear_step_metrics(1 / (s + 1) ** 3, PIDGains(kp, 0.0, 0.5, 50.0))
+    assert metrics["closed_loop_stable"] is True
+    pd = control.tf([kp + 0.5 * 50.0, kp * 50.0], [1.0, 50.0])  # Kp + Kd N s/(s + N)
+    closed = control.feedback(pd / (s + 1) ** 3, 1)
+    t = np.linspace(0.0, metrics["t_final_s"], 40_001)
+    info = control.step_info(closed, T=t)
+    assert_allclose(info["SteadyStateValue"], kp / (1 + kp), rtol=1e-9)
+    assert_allclose(metrics["rise_time_s"], info["RiseTime"], rtol=0.01, atol=t[1])
+    assert_allclose(metrics["overshoot_pct"], info["Overshoot"], rtol=0.01, atol=0.01)
+
+
+def test_bad_grid_is_rejected():
+    plant, gains = DESIGNS["lag3-pidtune"]
+    with pytest.raises(ValueError):
+        linear_step_metrics(plant, gains, n_points=2)
+    with pytest.raises(ValueError):
+        linear_step_metrics(plant, gains, t_final=-1.0)
