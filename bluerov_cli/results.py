@@ -160,7 +160,7 @@ AXIS_UNITS = {"surge": "m", "sway": "m", "yaw": "deg"}
 ERROR_METRICS = ("iae", "rms_error_tail", "max_error_after_settling")
 
 
-def metrics_frame(result, *, labels=None) -> pd.DataFrame:
+def metrics_frame(result, *, labels=None, axis_labels=None) -> pd.DataFrame:
     """Time-domain metrics of a :class:`~bluerov_cli.simulate.SimulationResult`.
 
     One row per scenario and axis: identifiers, rise time [s], settling time [s], overshoot [%],
@@ -172,6 +172,9 @@ def metrics_frame(result, *, labels=None) -> pd.DataFrame:
     result : SimulationResult
     labels : sequence of dict, optional
         Extra identifying columns per scenario (e.g. objective, sweep parameters), put first.
+    axis_labels : sequence of dict, optional
+        Extra columns per scenario and axis, ``{axis: {column: value}}``, put last (e.g. the
+        linear metrics of the scenario's gains).
     """
     per_axis = result.axis_metrics()
     rows = []
@@ -191,6 +194,8 @@ def metrics_frame(result, *, labels=None) -> pd.DataFrame:
                         "saturation_time_s": m["saturation_time_s"],
                         "status": result.status[c],
                         "diverged_at_s": float(result.diverged_at_s[c])})
+            if axis_labels is not None:
+                row.update(axis_labels[c].get(axis, {}))
             rows.append(row)
     return pd.DataFrame(rows)
 

@@ -959,7 +959,9 @@ def retune(case, base_gains, base_case):
 
     Each axis keeps the bandwidth and phase margin its base gains achieve on the base case's
     plant, and its filter coefficient ``N`` and ratio ``alpha = Td/Ti``; the design is redone on
-    the case's own plant. Where the two plants coincide, the gains come back unchanged.
+    the case's own plant. Where the two plants coincide, the gains come back unchanged. The
+    peak sensitivity is not bounded here (the paper restores bandwidth and phase margin only);
+    it is reported with the linear metrics.
 
     Returns
     -------
@@ -971,20 +973,28 @@ def retune(case, base_gains, base_case):
     base_plants = case_plants(base_case, case.linearisation)
     own_plants = case_plants(case)
     targets = achieved_targets(base_plants, base_gains)
-    designed = []
+    designed, choices = [], {}
     for axis in base_plants:
         g = base_gains[axis]
         wc = targets[axis]["bandwidth_rad_s"]
         pm = targets[axis]["phase_margin_deg"]
         alpha = g.kd * g.ki / g.kp**2
         try:
-            result = design_pid(own_plants[axis], wc, pm, n_factor=g.n / wc, alpha=alpha)
-        except InfeasibleDesign as exc:
-            raise InfeasibleDesign(f"re-tuning {case.name} {axis}: {exc}") from None
+            result = design_pid(own_plants[axis], wc, pm, n_factor=g.n / wc, alpha=alpha,
+                                ms_max=None, single_crossover=False)
+            choices[axis] = f"alpha {alpha:.4g} of the base gains"
+        except InfeasibleDesign as first:
+            # The base alpha cannot hold the crossover on this plant: take the max-Ki design.
+            try:
+                result = design_pid(own_plants[axis], wc, pm, n_factor=g.n / wc)
+            except InfeasibleDesign as exc:
+                raise InfeasibleDesign(f"re-tuning {case.name} {axis}: {first}; max-Ki: {exc}") \
+                    from None
+            choices[axis] = f"max-integral-gain (the base alpha {alpha:.4g} fails: {first})"
         designed.append(result.gains)
     provenance = {"source": f"re-tuned from {base_gains.name}", "base_case": base_case.name,
                   "case": case.name, "linearisation": case.linearisation,
-                  "targets": targets}
+                  "free_parameter": choices, "targets": targets}
     return GainSet(*designed, name=f"{base_gains.name}@{case.name}", provenance=provenance)
 
 

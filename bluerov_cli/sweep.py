@@ -1,0 +1,443 @@
+"""Sweeps: expand cases × objectives × grid × samples into scenarios, run them in chunks.
+
+Each chunk of ``batch_size`` scenarios is one vectorised RK4 run; its metrics (and the time series
+of the scenarios that keep them) are computed at once and written as a chunk file, so memory does
+not grow with the number of scenarios and an interrupted sweep resumes from its finished chunks.
+Chunks run in-process, on a local process pool or on a Dask cluster; a scenario's numbers depend
+only on its own inputs and random stream, never on the executor, the chunking or the order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, replace
+from itertools import product
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bluerov_cli.config import Case, Sweep, dump_toml, load_gains
+from bluerov_cli.environment import NOISE_LEVELS, CurrentModel
+from bluerov_cli.errors import ConfigError, SimulationError
+from bluerov_cli.results import (
+    CSV_FLOAT_FORMAT,
+    atomic_write_csv,
+    atomic_write_text,
+    metrics_frame,
+    timeseries_frame,
+)
+from bluerov_cli.simulate import METRIC_SIGNALS, RECORDED_SIGNALS, Scenario, simulate
+
+CHUNK_DIGITS = 6
+TIMESERIES_SIGNALS = tuple(RECORDED_SIGNALS)
+
+
+@dataclass(frozen=True)
+class SweepItem:
+    """One scenario of a sweep with the labels that identify it in the tables.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    labels : dict
+        ``objective``, ``control``, the grid values and the case's parameters.
+    keep_timeseries : bool
+    axis_labels : dict
+        ``{axis: {column: value}}``: the linear metrics of the scenario's gains on its plant.
+    """
+
+    scenario: Scenario
+    labels: dict
+    keep_timeseries: bool
+    axis_labels: dict
+
+
+def grid_points(grid: dict) -> list[dict]:
+    """The cartesian product of a sweep grid, in a fixed order (the last key varies fastest)."""
+    if not grid:
+        return [{}]
+    keys = list(grid)
+    return [dict(zip(keys, values)) for values in product(*(grid[k] for k in keys))]
+
+
+def apply_grid_point(case: Case, point: dict) -> Case:
+    """The case with the grid point's values in place of its own."""
+    current = case.current
+    changes = {}
+    if any(k in point for k in ("speed_mps", "heading_deg", "cv", "correlation_time_s")):
+        current = CurrentModel(speed_mps=point.get("speed_mps", current.speed_mps),
+                               heading_deg=point.get("heading_deg", current.heading_deg),
+                               cv=point.get("cv", current.cv),
+                               correlation_time_s=point.get("correlation_time_s",
+                                                            current.correlation_time_s))
+        changes["current"] = current
+    if "noise" in point:
+        changes["noise_level"] = point["noise"]
+        changes["noise_sigma"] = NOISE_LEVELS[point["noise"]]
+    if "gains" in point:
+        changes["gains_path"] = Path(point["gains"])
+        changes["gains"] = load_gains(point["gains"])
+    return replace(case, **changes)
+
+
+def expand(sweep: Sweep, gains_for: Callable, linear_for: Callable) -> list[SweepItem]:
+    """All scenarios of a sweep, with global indices 0, 1, ... in a fixed order.
+
+    Order: case (as listed), objective, grid point, sample. ``gains_for(case, objective)``
+    gives the gain set a case runs with for an objective (re-tuned for ``tuned`` cases);
+    ``linear_for(case, gains)`` the per-axis linear metrics columns of those gains.
+    """
+    objectives = sweep.objectives or (None,)
+    items = []
+    index = 0
+    for case in sweep.cases:
+        for objective in objectives:
+            for point in grid_points(sweep.grid):
+                variant = apply_grid_point(case, point)
+                if sweep.duration_s is not None:
+                    variant = replace(variant, duration_s=sweep.duration_s)
+                variant = replace(variant, seed=sweep.seed, samples=sweep.samples)
+                gains = gains_for(variant, objective)
+                labels = {
+                    "objective": objective.name if objective is not None else "case",
+                    "control": variant.control_mode,
+                    "current_speed_mps": variant.current.speed_mps,
+                    "current_heading_deg": variant.current.heading_deg,
+                    "cv": variant.current.cv,
+                    "noise": variant.noise_level,
+                    "gains": gains.name,
+                }
+                linear = linear_for(variant, gains)
+                for scenario in variant.scenarios(gains, first_index=index):
+                    keep = (sweep.timeseries == "all"
+                            or (sweep.timeseries == "first-sample" and scenario.sample == 0))
+                    items.append(SweepItem(scenario, labels, keep, linear))
+                index += variant.samples
+    return items
+
+
+def fingerprint(items) -> str:
+    """A digest of the expanded sweep: a resumed sweep must expand to the same scenarios."""
+    digest = hashlib.sha256()
+    for item in items:
+        sc = item.scenario
+        digest.update(repr((sc.index, sc.name, sc.sample, sc.seed, sc.current, sc.noise_sigma,
+                            sc.setpoint, sc.initial_state, sc.duration_s, sc.dt_s,
+                            sc.record_interval_s, sc.anti_windup, sc.vehicle,
+                            sc.gains.matrix().tobytes(), sorted(item.labels.items()),
+                            item.keep_timeseries, sorted(item.axis_labels.items()))).encode())
+    return digest.hexdigest()
+
+
+def chunk_ranges(n_items: int, batch_size: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` of each chunk."""
+    return [(start, min(start + batch_size, n_items)) for start in range(0, n_items, batch_size)]
+
+
+def run_chunk(items) -> tuple[str, str | None]:
+    """Simulate one chunk; return its metrics CSV text and its time-series CSV text (or None).
+
+    Chunks may mix durations or steps (different cases); they are run in groups that share them.
+    """
+    groups: dict = {}
+    for position, item in enumerate(items):
+        sc = item.scenario
+        groups.setdefault((sc.duration_s, sc.dt_s, sc.record_interval_s), []).append(position)
+    metric_parts, series_parts = [None] * len(items), []
+    keep_any = any(item.keep_timeseries for item in items)
+    for positions in groups.values():
+        group = [items[p] for p in positions]
+        signals = TIMESERIES_SIGNALS if keep_any else METRIC_SIGNALS
+        result = simulate([item.scenario for item in group], signals=signals)
+        frame = metrics_frame(result, labels=[item.labels for item in group],
+                              axis_labels=[item.axis_labels for item in group])
+        for k, p in enumerate(positions):
+            metric_parts[p] = frame.iloc[3 * k:3 * k + 3]
+        kept = [k for k, item in enumerate(group) if item.keep_timeseries]
+        if kept:
+            series = timeseries_frame(result, kept)
+            series.insert(1, "objective", [group[k].labels["objective"]
+                                           for k in kept for _ in result.time_s])
+            series_parts.append((min(group[k].scenario.index for k in kept), series))
+    metrics_text = _csv(pd.concat(metric_parts, ignore_index=True))
+    series_parts.sort(key=lambda part: part[0])
+    series_text = (_csv(pd.concat([s for _, s in series_parts], ignore_index=True))
+                   if series_parts else None)
+    return metrics_text, series_text
+
+
+def _csv(frame: pd.DataFrame) -> str:
+    return frame.to_csv(index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
+
+
+@dataclass
+class SweepOutcome:
+    """Where a sweep's files are and how it went."""
+
+    folder: Path
+    n_scenarios: int
+    n_chunks: int
+    resumed_chunks: int
+    wall_time_s: float
+    metrics: pd.DataFrame
+
+
+def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resume=False,
+              progress=None, finish=None) -> SweepOutcome:
+    """Run expanded sweep items in chunks into ``folder``.
+
+    Chunk files go to ``<folder>.partial/chunks/`` as they finish (atomically); when all are done
+    they are joined into ``metrics.csv`` and ``timeseries.csv``, ``finish(staging, metrics)``
+    writes the rest, and the staging folder is renamed to ``folder``.
+
+    Parameters
+    ----------
+    items : list of SweepItem
+    folder : Path
+        Final results folder.
+    batch_size : int
+        Scenarios per chunk (one vectorised run each).
+    workers : int
+        Local worker processes (1: in this process).
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:8786``); overrides ``workers``.
+    resume : bool
+        Keep the finished chunks of an interrupted sweep with the same expansion.
+    progress : callable, optional
+        ``progress(scenarios_done, n_scenarios)``.
+    finish : callable, optional
+        ``finish(staging_folder, metrics_frame)`` writes the remaining files.
+    """
+    if batch_size < 1:
+        raise ConfigError(None, "batch-size", f"must be at least 1, got {batch_size}")
+    folder = Path(folder)
+    start = time.perf_counter()
+    staging = folder.with_name(folder.name + ".partial")
+    chunks_dir = staging / "chunks"
+    state_path = staging / "sweep-state.toml"
+    digest = fingerprint(items)
+    ranges = chunk_ranges(len(items), batch_size)
+    state = {"fingerprint": digest, "batch_size": batch_size, "n_scenarios": len(items)}
+
+    if staging.exists() and resume and state_path.is_file():
+        import tomllib
+
+        previous = tomllib.loads(state_path.read_text())
+        if previous.get("fingerprint") != digest or previous.get("batch_size") != batch_size:
+            raise SimulationError(f"{staging}: the interrupted sweep had other scenarios or "
+                                  "another --batch-size; resume with the same ones, or --force")
+    elif staging.exists():
+        shutil.rmtree(staging)
+    chunks_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(state_path, dump_toml(state))
+
+    def chunk_name(i, kind):
+        return chunks_dir / f"{kind}-{i:0{CHUNK_DIGITS}d}.csv"
+
+    todo = [i for i in range(len(ranges)) if not chunk_name(i, "metrics").is_file()]
+    resumed = len(ranges) - len(todo)
+    done_scenarios = sum(ranges[i][1] - ranges[i][0] for i in range(len(ranges)) if i not in todo)
+    if progress is not None:
+        progress(done_scenarios, len(items))
+
+    def store(i, result):
+        nonlocal done_scenarios
+        metrics_text, series_text = result
+        if series_text is not None:
+            atomic_write_text(chunk_name(i, "timeseries"), series_text)
+        atomic_write_text(chunk_name(i, "metrics"), metrics_text)  # last: marks the chunk done
+        done_scenarios += ranges[i][1] - ranges[i][0]
+        if progress is not None:
+            progress(done_scenarios, len(items))
+
+    payloads = {i: [items[k] for k in range(*ranges[i])] for i in todo}
+    if scheduler:
+        _run_dask(scheduler, payloads, store)
+    elif workers > 1 and len(todo) > 1:
+        _run_pool(workers, payloads, store)
+    else:
+        for i in todo:
+            store(i, run_chunk(payloads[i]))
+
+    metrics_text = _join([chunk_name(i, "metrics") for i in range(len(ranges))])
+    atomic_write_text(staging / "metrics.csv", metrics_text)
+    series_files = [chunk_name(i, "timeseries") for i in range(len(ranges))
+                    if chunk_name(i, "timeseries").is_file()]
+    if series_files:
+        atomic_write_text(staging / "timeseries.csv", _join(series_files))
+    from io import StringIO
+
+    metrics = pd.read_csv(StringIO(metrics_text))
+    if finish is not None:
+        finish(staging, metrics)
+    shutil.rmtree(chunks_dir)
+    state_path.unlink()
+    if folder.exists():
+        shutil.rmtree(folder)
+    os.replace(staging, folder)
+    return SweepOutcome(folder, len(items), len(ranges), resumed, time.perf_counter() - start,
+                        metrics)
+
+
+def _join(paths) -> str:
+    """Concatenate CSV files that share a header."""
+    parts = []
+    for k, path in enumerate(paths):
+        text = path.read_text()
+        parts.append(text if k == 0 else text.split("\n", 1)[1])
+    return "".join(parts)
+
+
+def _run_pool(workers, payloads, store):
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(run_chunk, items): i for i, items in payloads.items()}
+        while pending:
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                store(pending.pop(future), future.result())
+
+
+def _run_dask(address, payloads, store):
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise SimulationError("--scheduler needs dask[distributed]: pip install "
+                              "'bluerov-cli[dask]'") from exc
+    with Client(address) as client:
+        futures = {client.submit(run_chunk, items, pure=False): i for i, items in payloads.items()}
+        for future in as_completed(futures):
+            store(futures[future], future.result())
+
+
+SUMMARY_METRICS = ("rise_time_s", "settling_time_s", "overshoot_pct", "iae",
+                   "rms_error_last_100s", "max_error_after_settling", "saturation_time_s")
+
+
+def summary_frame(metrics: pd.DataFrame) -> pd.DataFrame:
+    """Per case × objective × axis: mean, std, p5 and p95 of each metric over the samples.
+
+    Infinite values (never settled) count as such in the percentiles and make the mean ``inf``.
+    """
+    keys = [k for k in ("case", "objective", "control", "current_speed_mps",
+                        "current_heading_deg", "cv", "noise", "axis") if k in metrics]
+    rows = []
+    for key, group in metrics.groupby(keys, sort=False):
+        row = dict(zip(keys, key if isinstance(key, tuple) else (key,)))
+        row["samples"] = len(group)
+        row["diverged"] = int((group["status"] != "ok").sum())
+        for name in SUMMARY_METRICS:
+            values = group[name].to_numpy(dtype=float)
+            finite = values[~np.isnan(values)]
+            if finite.size == 0:
+                row.update({f"{name}_{s}": math.nan for s in ("mean", "std", "p5", "p95")})
+                continue
+            with np.errstate(invalid="ignore"):  # inf - inf inside percentile interpolation
+                row[f"{name}_mean"] = float(np.mean(finite))
+                row[f"{name}_std"] = float(np.std(finite)) if np.all(np.isfinite(finite)) \
+                    else math.nan
+                row[f"{name}_p5"] = float(np.percentile(finite, 5))
+                row[f"{name}_p95"] = float(np.percentile(finite, 95))
+        rows.append(row)
+    return pd.DataFrame(rows)  # groups in order of first appearance: scenario order
+
+
+def write_summary(folder, metrics: pd.DataFrame) -> None:
+    atomic_write_csv(Path(folder) / "summary.csv", summary_frame(metrics))
+
+
+# --- gains of a sweep --------------------------------------------------------------------
+
+
+def ensure_objective_gains(sweep: Sweep, *, report=None) -> list[Path]:
+    """Tune, on the sweep's base case, every objective whose gains file is missing.
+
+    Returns the gains files written.
+    """
+    from bluerov_cli.config import dump_toml, gains_to_dict, load_objective
+    from bluerov_cli.tuning import achieved_targets, case_plants, tune_case
+
+    written = []
+    for objective in sweep.objectives:
+        if objective.gains_path.is_file():
+            continue
+        goal, design = load_objective(objective.objective_path)
+        if report is not None:
+            report(f"tuning {objective.name} gains on {sweep.base_case.name}")
+        outcome = tune_case(sweep.base_case, goal, verify_nonlinear=False, **design)
+        targets = achieved_targets(case_plants(sweep.base_case), outcome.gains)
+        atomic_write_text(objective.gains_path, dump_toml(gains_to_dict(
+            outcome.gains, targets=targets,
+            description=f"bluerov tune --objective {goal.name} on {sweep.base_case.name}")))
+        written.append(objective.gains_path)
+    return written
+
+
+class GainsResolver:
+    """Gains of each (case, objective), re-tuned once per operating point for ``tuned`` cases.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    """
+
+    def __init__(self, sweep: Sweep):
+        self.sweep = sweep
+        self.base_gains = {o.name: load_gains(o.gains_path) for o in sweep.objectives}
+        self.used: dict = {}
+        self._retuned: dict = {}
+        self._linear: dict = {}
+
+    def _base_case(self, case):
+        from bluerov_cli.config import load_case
+
+        if case.base_case_path is not None:
+            return load_case(case.base_case_path)
+        return self.sweep.base_case or case
+
+    def gains_for(self, case, objective):
+        from dataclasses import replace as with_name
+
+        from bluerov_cli.tuning import retune
+
+        base = self.base_gains[objective.name] if objective is not None else case.gains
+        if objective is not None:
+            base = with_name(base, name=objective.name) if base.name != objective.name else base
+        if case.control_mode == "fixed":
+            gains = base
+        else:
+            base_case = self._base_case(case)
+            key = (base.name, base.matrix().tobytes(), base_case.name,
+                   case.current.speed_mps, case.current.heading_deg, case.setpoint[2],
+                   case.linearisation, case.vehicle)
+            if key not in self._retuned:
+                gains = retune(case, base, base_case)
+                self._retuned[key] = with_name(
+                    gains, name=f"{base.name}-retuned-{case.current.speed_mps:g}-"
+                    f"{case.current.heading_deg:g}")
+            gains = self._retuned[key]
+        self.used[gains.name] = gains
+        return gains
+
+    def linear_for(self, case, gains) -> dict:
+        """``{axis: {linear_...: value}}`` of the gains on the case's linearised plant."""
+        from bluerov_cli.tuning import case_plants, evaluate_gains
+
+        key = (gains.name, gains.matrix().tobytes(), case.current.speed_mps,
+               case.current.heading_deg, case.setpoint[2], case.linearisation, case.vehicle)
+        if key not in self._linear:
+            metrics = evaluate_gains(case_plants(case), gains)
+            self._linear[key] = {axis: {
+                "linear_rise_time_s": m["rise_time_s"],
+                "linear_settling_time_s": m["settling_time_s"],
+                "linear_overshoot_pct": m["overshoot_pct"],
+                "linear_gain_margin_db": m["gain_margin_db"],
+                "linear_phase_margin_deg": m["phase_margin_deg"],
+                "linear_bandwidth_rad_s": m["crossover_rad_s"]} for axis, m in metrics.items()}
+        return self._linear[key]

@@ -1,0 +1,189 @@
+"""``bluerov sweep``: invariance to workers, chunking and executor; resume; bad input."""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import control
+import pytest
+from conftest import ROOT
+from numpy.testing import assert_allclose
+from typer.testing import CliRunner
+
+from bluerov_cli.cli import app
+from bluerov_cli.config import load_case, load_gains
+from bluerov_cli.tuning import achieved_targets, case_plants
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+SMALL = """
+name = "small"
+cases = ["cases/1-30-0.1-fx-lv1.toml", "cases/1.5-30-0.1-tn-lv1.toml"]
+base_case = "cases/1-30-0.1-fx-lv1.toml"
+samples = 3
+seed = 11
+timeseries = "first-sample"
+duration_s = {duration}
+
+[objectives.paper]
+gains = "gains/paper-balanced.toml"
+
+[grid]
+cv = [0.0, 0.15]
+noise = ["lv1", "lv2"]
+"""
+
+
+@pytest.fixture
+def configs(tmp_path):
+    shutil.copytree(ROOT / "configs", tmp_path / "configs")
+    return tmp_path / "configs"
+
+
+def small_sweep(configs, duration=8.0):
+    path = configs / "small.toml"
+    path.write_text(SMALL.format(duration=duration))
+    return path
+
+
+def test_metrics_identical_across_workers_chunking_and_dask(configs, tmp_path):
+    sweep = small_sweep(configs)  # 2 cases x 4 grid points x 3 samples = 24 scenarios
+    one = invoke("sweep", sweep, "--out", tmp_path / "one", "--quiet")
+    assert one.exit_code == 0, one.output
+    two = invoke("sweep", sweep, "--out", tmp_path / "two", "--workers", 2, "--batch-size", 7,
+                 "--quiet")
+    assert two.exit_code == 0, two.output
+    reference = (tmp_path / "one" / "metrics.csv").read_bytes()
+    assert reference == (tmp_path / "two" / "metrics.csv").read_bytes()
+    assert (tmp_path / "one" / "timeseries.csv").read_bytes() == \
+        (tmp_path / "two" / "timeseries.csv").read_bytes()
+    assert len(reference.decode().splitlines()) == 1 + 24 * 3
+
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        dask_run = invoke("sweep", sweep, "--out", tmp_path / "dask", "--batch-size", 5,
+                          "--scheduler", cluster.scheduler_address, "--quiet")
+    assert dask_run.exit_code == 0, dask_run.output
+    assert reference == (tmp_path / "dask" / "metrics.csv").read_bytes()
+
+    for name in ("summary.csv", "gains.csv", "manifest.toml", "plots"):
+        assert (tmp_path / "one" / name).exists(), name
+
+
+def _interrupt_then_resume(configs, tmp_path, sig):
+    sweep = small_sweep(configs, duration=15.0)
+    out = tmp_path / f"interrupted-{sig}"
+    command = [sys.executable, "-m", "bluerov_cli", "sweep", str(sweep), "--out", str(out),
+               "--batch-size", "2", "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    chunks = out.with_name(out.name + ".partial") / "chunks"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        done = list(chunks.glob("metrics-*.csv")) if chunks.exists() else []
+        if len(done) >= 3:
+            break
+        time.sleep(0.05)
+    process.send_signal(sig)
+    process.wait(timeout=60)
+    assert process.returncode != 0
+    assert not out.exists()  # nothing under the final name
+    leftovers = [p.name for p in chunks.iterdir()]
+    assert leftovers and all(n.endswith(".csv") or n.endswith(".tmp") for n in leftovers)
+    finished = sorted(n for n in leftovers if n.startswith("metrics-"))
+    assert 0 < len(finished) < 12  # part-way: 24 scenarios in chunks of 2
+    resumed = invoke("sweep", sweep, "--out", out, "--batch-size", 2, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    assert "chunks resumed" in resumed.output
+    straight = invoke("sweep", sweep, "--out", tmp_path / f"straight-{sig}", "--batch-size", 2,
+                      "--quiet")
+    assert straight.exit_code == 0
+    assert (out / "metrics.csv").read_bytes() == \
+        (tmp_path / f"straight-{sig}" / "metrics.csv").read_bytes()
+    assert not out.with_name(out.name + ".partial").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+def test_interrupted_sweep_resumes_to_the_same_metrics(configs, tmp_path, sig):
+    _interrupt_then_resume(configs, tmp_path, sig)
+
+
+def test_partial_sweep_is_not_silently_replaced(configs, tmp_path):
+    sweep = small_sweep(configs)
+    out = tmp_path / "run"
+    (tmp_path / "run.partial").mkdir()
+    result = invoke("sweep", sweep, "--out", out, "--quiet")
+    assert result.exit_code == 2
+    assert "--resume" in result.output
+
+
+BAD = [
+    ("unknown grid key", "[grid]\ncv = [0.0, 0.15]\nnoise = [\"lv1\", \"lv2\"]",
+     "[grid]\ncurrent_speed = [1.0]", ["small.toml", "grid.current_speed", "unknown case key"]),
+    ("empty grid key", "cv = [0.0, 0.15]", "cv = []", ["grid.cv", "non-empty"]),
+    ("empty grid", "[grid]\ncv = [0.0, 0.15]\nnoise = [\"lv1\", \"lv2\"]", "[grid]",
+     ["grid", "empty grid"]),
+    ("glob matching nothing", '"cases/1-30-0.1-fx-lv1.toml", ', '"cases/nothing-*.toml", ',
+     ["cases", "matches no file"]),
+    ("negative samples", "samples = 3", "samples = -2", ["samples", "at least 1"]),
+    ("bad noise level", 'noise = ["lv1", "lv2"]', 'noise = ["lv9"]', ["grid.noise", "lv9"]),
+]
+
+
+@pytest.mark.parametrize(("what", "old", "new", "fragments"), BAD, ids=[b[0] for b in BAD])
+def test_bad_sweep_files_exit_2_and_write_nothing(configs, tmp_path, what, old, new, fragments):
+    sweep = small_sweep(configs)
+    text = sweep.read_text()
+    assert old in text
+    sweep.write_text(text.replace(old, new, 1))
+    out = tmp_path / "out"
+    result = invoke("sweep", sweep, "--out", out)
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1, result.output
+    for fragment in fragments:
+        assert fragment in lines[0]
+    assert not out.exists() and not Path(str(out) + ".partial").exists()
+
+
+def test_retuned_gains_of_the_sweep_restore_the_base_targets(configs, tmp_path):
+    sweep = small_sweep(configs, duration=2.0)
+    assert invoke("sweep", sweep, "--out", tmp_path / "s", "--quiet").exit_code == 0
+    rows = (tmp_path / "s" / "gains.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    retuned = [dict(zip(header, r.split(","))) for r in rows[1:] if "retuned" in r]
+    assert {r["axis"] for r in retuned} == {"surge", "sway", "yaw"}
+    base = load_case(configs / "cases" / "1-30-0.1-fx-lv1.toml")
+    targets = achieved_targets(case_plants(base), load_gains(configs / "gains" /
+                                                             "paper-balanced.toml"))
+    plants = case_plants(load_case(configs / "cases" / "1.5-30-0.1-tn-lv1.toml"))
+    from bluerov_cli.pid import PIDGains
+
+    for r in retuned:
+        gains = PIDGains(float(r["kp"]), float(r["ki"]), float(r["kd"]), float(r["n"]))
+        _, pm, _, _, wgc, _ = control.stability_margins(gains.transfer_function()
+                                                        * plants[r["axis"]])
+        assert_allclose(wgc, targets[r["axis"]]["bandwidth_rad_s"], rtol=1e-3)
+        assert abs(pm - targets[r["axis"]]["phase_margin_deg"]) < 0.1
+
+
+def test_shipped_sweeps_validate():
+    for name in ("paper", "paper-gains", "envelope"):
+        result = invoke("validate", ROOT / "configs" / "sweeps" / f"{name}.toml")
+        assert result.exit_code == 0, result.output
+    document = tomllib.loads((ROOT / "configs" / "sweeps" / "envelope.toml").read_text())
+    n = 1
+    for values in document["grid"].values():
+        n *= len(values)
+    assert n * len(document["objectives"]) * document["samples"] > 4000
+    assert os.path.exists(ROOT / "configs" / "sweeps" / "paper.toml")
