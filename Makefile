@@ -12,9 +12,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev,dask]'
 	@touch $(STAMP)
 
-## run: the paper's base case with the paper's balanced gains, into results/
+## run: the paper's case study (Table 3 x {balanced, rapid}) into results/paper-study/
 run: $(STAMP)
-	$(BIN)/bluerov run configs/cases/1-30-0.1-fx-lv1.toml --force
+	$(BIN)/bluerov sweep configs/sweeps/paper.toml --out results/paper-study --force
 
 ## test: the whole test suite
 test: $(STAMP)

@@ -46,6 +46,42 @@ def cli_wall_time(*args) -> float:
         return time.perf_counter() - start
 
 
+def throughput_sweep(folder: Path, n_scenarios: int, duration_s: float) -> Path:
+    """A sweep file of ``n_scenarios`` base-case scenarios (10 x 10 grid x samples), no series."""
+    samples = max(1, n_scenarios // 100)
+    text = f"""
+name = "throughput"
+cases = ["{BASE}"]
+samples = {samples}
+seed = 3
+timeseries = "none"
+duration_s = {duration_s}
+
+[objectives.paper]
+gains = "{ROOT / 'configs' / 'gains' / 'paper-balanced.toml'}"
+
+[grid]
+speed_mps = [0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9, 1.05, 1.2, 1.35]
+heading_deg = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0, 140.0, 160.0, 180.0]
+"""
+    path = folder / f"throughput-{n_scenarios}.toml"
+    path.write_text(text)
+    return path
+
+
+def timed(command) -> tuple[float, float]:
+    """Wall time [s] and peak resident memory [MB] of a command (``/usr/bin/time -v``)."""
+    wrapper = ["/usr/bin/time", "-v"] if Path("/usr/bin/time").exists() else []
+    start = time.perf_counter()
+    done = subprocess.run(wrapper + command, capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - start
+    peak = float("nan")
+    for line in done.stderr.splitlines():
+        if "Maximum resident set size" in line:
+            peak = float(line.split(":")[1]) / 1024.0
+    return wall, peak
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="shorter horizons")
@@ -65,6 +101,43 @@ def main(argv=None):
     rows.append({"benchmark": "bluerov run", "case": "1-30-0.1-fx-lv1, 600 s, 1 sample",
                  "value": wall, "unit": "s"})
     print(f"bluerov run base case (600 s, dt 0.01 s, plots): {wall:.2f} s", flush=True)
+
+    bluerov = [sys.executable, "-m", "bluerov_cli"]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        wall, _ = timed(bluerov + ["tune", str(BASE), "--objective", "balanced", "--results",
+                                   str(tmp / "tune"), "--quiet"])
+        rows.append({"benchmark": "bluerov tune", "case": "base case, balanced, verified",
+                     "value": wall, "unit": "s"})
+        print(f"bluerov tune base case --objective balanced (with verification): {wall:.2f} s",
+              flush=True)
+
+        wall, _ = timed(bluerov + ["sweep", str(ROOT / "configs" / "sweeps" / "paper.toml"),
+                                   "--out", str(tmp / "paper"), "--quiet"])
+        rows.append({"benchmark": "bluerov sweep", "case": "paper: 9 cases x 2 objectives, 600 s",
+                     "value": wall, "unit": "s"})
+        print(f"bluerov sweep configs/sweeps/paper.toml: {wall:.2f} s", flush=True)
+
+        n, seconds = (2000, 60.0) if args.quick else (10000, 60.0)
+        sweep_file = throughput_sweep(tmp, n, seconds)
+        for workers in (1, 2):
+            wall, peak = timed(bluerov + ["sweep", str(sweep_file), "--out",
+                                          str(tmp / f"tp{workers}"), "--workers", str(workers),
+                                          "--quiet"])
+            rows.append({"benchmark": "sweep throughput", "case": f"{n} x {seconds:g} s, "
+                         f"{workers} worker(s)", "value": n / wall, "unit": "scenarios/s"})
+            print(f"sweep of {n} scenarios x {seconds:g} s, {workers} worker(s): "
+                  f"{n / wall:.1f} scenarios/s ({wall:.1f} s, peak {peak:.0f} MB)", flush=True)
+
+        n_memory = 4000 if args.quick else 20000
+        sweep_file = throughput_sweep(tmp, n_memory, 60.0)
+        # In one process, so that /usr/bin/time's peak resident set is the whole footprint.
+        wall, peak = timed(bluerov + ["sweep", str(sweep_file), "--out", str(tmp / "memory"),
+                                      "--quiet"])
+        rows.append({"benchmark": "sweep peak memory", "case": f"{n_memory} x 60 s, no series, "
+                     "1 process", "value": peak, "unit": "MB"})
+        print(f"peak memory of a {n_memory}-scenario sweep (one process, no series): "
+              f"{peak:.0f} MB ({wall:.1f} s)", flush=True)
 
     frame = pd.DataFrame(rows)
     frame["machine"] = f"{platform.processor() or platform.machine()}, {os.cpu_count()} cpus"
