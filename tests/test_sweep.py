@@ -187,3 +187,27 @@ def test_shipped_sweeps_validate():
         n *= len(values)
     assert n * len(document["objectives"]) * document["samples"] > 4000
     assert os.path.exists(ROOT / "configs" / "sweeps" / "paper.toml")
+
+
+def test_missing_objective_gains_are_tuned_first(configs, tmp_path):
+    objective = configs / "objectives" / "quick.toml"
+    text = (configs / "objectives" / "balanced.toml").read_text()
+    text = text.replace("bandwidth_rad_s = [0.3, 3.0, 12]", "bandwidth_rad_s = [0.5, 2.0, 3]")
+    objective.write_text(text.replace("phase_margin_deg = [40.0, 80.0, 9]",
+                                      "phase_margin_deg = [50.0, 70.0, 3]"))
+    sweep = configs / "tuned-first.toml"
+    sweep.write_text("""
+name = "tuned-first"
+cases = ["cases/1-30-0.1-fx-lv1.toml"]
+base_case = "cases/1-30-0.1-fx-lv1.toml"
+duration_s = 3.0
+[objectives.quick]
+gains = "gains/quick.toml"
+objective = "objectives/quick.toml"
+""")
+    assert not (configs / "gains" / "quick.toml").exists()
+    result = invoke("sweep", sweep, "--out", tmp_path / "s")
+    assert result.exit_code == 0, result.output
+    gains = load_gains(configs / "gains" / "quick.toml")
+    assert gains.provenance["source"] == "bluerov tune"
+    assert "quick" in (tmp_path / "s" / "gains.csv").read_text()
