@@ -374,7 +374,7 @@ def sweep(
             if not quiet:
                 console.print(f"wrote {path}")
         resolver = sweeps.GainsResolver(spec)
-        items = sweeps.expand(spec, resolver.gains_for, resolver.linear_for)
+        items = sweeps.expand(spec, resolver.gains_for)
 
         def finish(staging, metrics):
             sweeps.write_summary(staging, metrics)

@@ -73,8 +73,11 @@ def step_metrics(t, y, final, *, initial=None):
     safe_step = np.where(step != 0, step, 1.0)
     progress = (y - initial) / safe_step  # 0 at the start, 1 at the set-point
 
-    rise = _first_crossing(t, RISE_LIMITS[1], progress) - _first_crossing(t, RISE_LIMITS[0],
-                                                                            progress)
+    t_high = _first_crossing(t, RISE_LIMITS[1], progress)
+    t_low = _first_crossing(t, RISE_LIMITS[0], progress)
+    # Never reaching 90 % is an infinite rise time, also when 10 % is never reached either.
+    rise = np.where(np.isfinite(t_high), t_high - np.where(np.isfinite(t_low), t_low, 0.0),
+                    np.inf)
 
     error = np.abs(y - final)
     threshold = SETTLING_FRACTION * np.max(error, axis=0)

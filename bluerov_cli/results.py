@@ -177,6 +177,7 @@ def metrics_frame(result, *, labels=None, axis_labels=None) -> pd.DataFrame:
         linear metrics of the scenario's gains).
     """
     per_axis = result.axis_metrics()
+    status = result.status
     rows = []
     for c, sc in enumerate(result.scenarios):
         for axis in per_axis:
@@ -192,7 +193,7 @@ def metrics_frame(result, *, labels=None, axis_labels=None) -> pd.DataFrame:
                         "rms_error_last_100s": m["rms_error_tail"],
                         "max_error_after_settling": m["max_error_after_settling"],
                         "saturation_time_s": m["saturation_time_s"],
-                        "status": result.status[c],
+                        "status": status[c],
                         "diverged_at_s": float(result.diverged_at_s[c])})
             if axis_labels is not None:
                 row.update(axis_labels[c].get(axis, {}))

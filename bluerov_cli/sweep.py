@@ -49,14 +49,14 @@ class SweepItem:
     labels : dict
         ``objective``, ``control``, the grid values and the case's parameters.
     keep_timeseries : bool
-    axis_labels : dict
-        ``{axis: {column: value}}``: the linear metrics of the scenario's gains on its plant.
+    linearisation : str
+        Where the linear metrics of the scenario's gains are taken (its case's linearisation).
     """
 
     scenario: Scenario
     labels: dict
     keep_timeseries: bool
-    axis_labels: dict
+    linearisation: str
 
 
 def grid_points(grid: dict) -> list[dict]:
@@ -87,12 +87,11 @@ def apply_grid_point(case: Case, point: dict) -> Case:
     return replace(case, **changes)
 
 
-def expand(sweep: Sweep, gains_for: Callable, linear_for: Callable) -> list[SweepItem]:
+def expand(sweep: Sweep, gains_for: Callable) -> list[SweepItem]:
     """All scenarios of a sweep, with global indices 0, 1, ... in a fixed order.
 
     Order: case (as listed), objective, grid point, sample. ``gains_for(case, objective)``
-    gives the gain set a case runs with for an objective (re-tuned for ``tuned`` cases);
-    ``linear_for(case, gains)`` the per-axis linear metrics columns of those gains.
+    gives the gain set a case runs with for an objective (re-tuned for ``tuned`` cases).
     """
     objectives = sweep.objectives or (None,)
     items = []
@@ -114,11 +113,10 @@ def expand(sweep: Sweep, gains_for: Callable, linear_for: Callable) -> list[Swee
                     "noise": variant.noise_level,
                     "gains": gains.name,
                 }
-                linear = linear_for(variant, gains)
                 for scenario in variant.scenarios(gains, first_index=index):
                     keep = (sweep.timeseries == "all"
                             or (sweep.timeseries == "first-sample" and scenario.sample == 0))
-                    items.append(SweepItem(scenario, labels, keep, linear))
+                    items.append(SweepItem(scenario, labels, keep, variant.linearisation))
                 index += variant.samples
     return items
 
@@ -132,7 +130,7 @@ def fingerprint(items) -> str:
                             sc.setpoint, sc.initial_state, sc.duration_s, sc.dt_s,
                             sc.record_interval_s, sc.anti_windup, sc.vehicle,
                             sc.gains.matrix().tobytes(), sorted(item.labels.items()),
-                            item.keep_timeseries, sorted(item.axis_labels.items()))).encode())
+                            item.keep_timeseries, item.linearisation)).encode())
     return digest.hexdigest()
 
 
@@ -152,12 +150,13 @@ def run_chunk(items) -> tuple[str, str | None]:
         groups.setdefault((sc.duration_s, sc.dt_s, sc.record_interval_s), []).append(position)
     metric_parts, series_parts = [None] * len(items), []
     keep_any = any(item.keep_timeseries for item in items)
+    linear_cache: dict = {}
     for positions in groups.values():
         group = [items[p] for p in positions]
         signals = TIMESERIES_SIGNALS if keep_any else METRIC_SIGNALS
         result = simulate([item.scenario for item in group], signals=signals)
         frame = metrics_frame(result, labels=[item.labels for item in group],
-                              axis_labels=[item.axis_labels for item in group])
+                              axis_labels=[linear_columns(item, linear_cache) for item in group])
         for k, p in enumerate(positions):
             metric_parts[p] = frame.iloc[3 * k:3 * k + 3]
         kept = [k for k, item in enumerate(group) if item.keep_timeseries]
@@ -392,7 +391,6 @@ class GainsResolver:
         self.base_gains = {o.name: load_gains(o.gains_path) for o in sweep.objectives}
         self.used: dict = {}
         self._retuned: dict = {}
-        self._linear: dict = {}
 
     def _base_case(self, case):
         from bluerov_cli.config import load_case
@@ -425,19 +423,27 @@ class GainsResolver:
         self.used[gains.name] = gains
         return gains
 
-    def linear_for(self, case, gains) -> dict:
-        """``{axis: {linear_...: value}}`` of the gains on the case's linearised plant."""
-        from bluerov_cli.tuning import case_plants, evaluate_gains
 
-        key = (gains.name, gains.matrix().tobytes(), case.current.speed_mps,
-               case.current.heading_deg, case.setpoint[2], case.linearisation, case.vehicle)
-        if key not in self._linear:
-            metrics = evaluate_gains(case_plants(case), gains)
-            self._linear[key] = {axis: {
-                "linear_rise_time_s": m["rise_time_s"],
-                "linear_settling_time_s": m["settling_time_s"],
-                "linear_overshoot_pct": m["overshoot_pct"],
-                "linear_gain_margin_db": m["gain_margin_db"],
-                "linear_phase_margin_deg": m["phase_margin_deg"],
-                "linear_bandwidth_rad_s": m["crossover_rad_s"]} for axis, m in metrics.items()}
-        return self._linear[key]
+def linear_columns(item: SweepItem, cache: dict) -> dict:
+    """``{axis: {linear_...: value}}``: the item's gains on its case's linearised plant.
+
+    Computed once per operating point and gain set within a chunk (``cache``); the value is the
+    same whichever chunk computes it.
+    """
+    from bluerov_cli.linearize import axis_plants, operating_point
+    from bluerov_cli.tuning import evaluate_gains
+
+    sc = item.scenario
+    key = (sc.gains.name, sc.gains.matrix().tobytes(), sc.current.speed_mps,
+           sc.current.heading_deg, sc.setpoint[2], item.linearisation, sc.vehicle)
+    if key not in cache:
+        op = operating_point(sc.vehicle, sc.current, sc.setpoint[2], item.linearisation)
+        metrics = evaluate_gains(axis_plants(sc.vehicle, op), sc.gains)
+        cache[key] = {axis: {
+            "linear_rise_time_s": m["rise_time_s"],
+            "linear_settling_time_s": m["settling_time_s"],
+            "linear_overshoot_pct": m["overshoot_pct"],
+            "linear_gain_margin_db": m["gain_margin_db"],
+            "linear_phase_margin_deg": m["phase_margin_deg"],
+            "linear_bandwidth_rad_s": m["crossover_rad_s"]} for axis, m in metrics.items()}
+    return cache[key]

@@ -86,13 +86,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="shorter horizons")
     args = parser.parse_args(argv)
-    scale = 0.25 if args.quick else 1.0
+    scale = 1.0 / 3.0 if args.quick else 1.0
     rows = []
 
-    # Simulated seconds per size: about the same number of scenario-steps for each.
-    sizes = {1: 60.0, 16: 60.0, 64: 60.0, 256: 30.0, 1024: 15.0, 4096: 5.0}
-    for n, seconds in sizes.items():
-        ns = engine_ns_per_scenario_step(n, seconds * scale)
+    # 60 s each: long enough that the start-up transient (every scenario saturating at once)
+    # does not weigh on the per-step figure.
+    for n in (1, 16, 64, 256, 1024, 4096):
+        ns = engine_ns_per_scenario_step(n, 60.0 * scale)
         rows.append({"benchmark": "engine", "case": f"{n} scenarios", "value": ns,
                      "unit": "ns/scenario-step"})
         print(f"engine {n:>5} scenarios: {ns:10.0f} ns per scenario-step", flush=True)
