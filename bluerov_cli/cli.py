@@ -98,14 +98,15 @@ def root(version: Annotated[bool | None, typer.Option(
 @app.command()
 def run(
     case_file: Annotated[Path, typer.Argument(help="Case file (TOML).", show_default=False)],
-    gains: Annotated[Path | None, typer.Option(help="Gains file to use instead of the case's.")] = None,
+    gains: Annotated[Path | None, typer.Option(
+        help="Gains file to use instead of the case's.")] = None,
     samples: Annotated[int | None, typer.Option(help="Monte Carlo samples.", min=1)] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of the random streams.", min=0)] = None,
     out_dir: Annotated[Path | None, typer.Option("--out", help="Results folder "
-                                                 "[default: results/<case>].")] = None,
+                                                 "\\[default: results/<case>].")] = None,
     force: FORCE = False,
-    duration: Annotated[float | None, typer.Option(help="Simulated time [s].")] = None,
-    dt: Annotated[float | None, typer.Option(help="RK4 step [s].")] = None,
+    duration: Annotated[float | None, typer.Option(help="Simulated time \\[s].")] = None,
+    dt: Annotated[float | None, typer.Option(help="RK4 step \\[s].")] = None,
     quiet: QUIET = False,
 ):
     """Simulate a case and write metrics, time series and plots.
@@ -175,7 +176,7 @@ def validate(
     for path in files:
         try:
             kind, _ = config.load_any(path)
-        except ConfigError as exc:
+        except (BluerovError, OSError, ValueError) as exc:
             console.print(f"[bold red]error:[/bold red] {exc}", highlight=False, soft_wrap=True)
             bad += 1
             continue
@@ -200,11 +201,11 @@ DEFAULT_CASE = Path(__file__).resolve().parent.parent / "configs" / "cases" / "1
 @app.command()
 def tune(
     case_file: Annotated[Path | None, typer.Argument(
-        help="Case to tune on [default: the paper's base case].", show_default=False)] = None,
+        help="Case to tune on \\[default: the paper's base case].", show_default=False)] = None,
     objective: Annotated[str, typer.Option(
         help="balanced, rapid, or an objective file.")] = "balanced",
     linearisation: Annotated[str | None, typer.Option(
-        help="operating-point or still-water [default: the case's].")] = None,
+        help="operating-point or still-water \\[default: the case's].")] = None,
     gains_out: Annotated[Path | None, typer.Option(
         "--out", help="Also write the gains file here.")] = None,
     evaluate: Annotated[Path | None, typer.Option(
@@ -212,13 +213,14 @@ def tune(
     no_verify: Annotated[bool, typer.Option(
         "--no-verify", help="Skip the nonlinear time-domain check.")] = False,
     results_dir: Annotated[Path | None, typer.Option(
-        "--results", help="Results folder [default: results/tune-<case>-<objective>].")] = None,
+        "--results", help="Results folder \\[default: results/tune-<case>-<objective>].")] = None,
     force: FORCE = False,
     quiet: QUIET = False,
 ):
     """Tune one PID per axis for an objective, then check it on the nonlinear model.
 
-    Example: [bold]bluerov tune configs/cases/1-30-0.1-fx-lv1.toml --objective balanced --out my.toml[/bold]
+    Example: [bold]bluerov tune configs/cases/1-30-0.1-fx-lv1.toml --objective balanced
+    --out my.toml[/bold]
 
     Per axis: a grid over bandwidth and phase margin, each point designed exactly
     (crossover and phase margin as asked, max integral gain under Ms <= 2), the best point
@@ -337,7 +339,7 @@ def _print_evaluation(frame, still=None, *, title):
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep file (TOML).", show_default=False)],
     out_dir: Annotated[Path | None, typer.Option(
-        "--out", help="Results folder [default: results/<sweep name>].")] = None,
+        "--out", help="Results folder \\[default: results/<sweep name>].")] = None,
     workers: Annotated[int, typer.Option(help="Local worker processes.", min=1)] = 1,
     scheduler: Annotated[str | None, typer.Option(
         help="Dask scheduler address, e.g. tcp://host:8786.")] = None,
@@ -361,11 +363,9 @@ def sweep(
     start = time.perf_counter()
     with handled_errors():
         spec = config.load_sweep(sweep_file)
-        destination = Path(out_dir or Path("results") / spec.name)
+        destination = results.check_destination(out_dir or Path("results") / spec.name,
+                                                 force=force)
         partial = destination.with_name(destination.name + ".partial")
-        if destination.exists() and not force:
-            raise results.ResultsExistError(
-                f"{destination}: results folder exists; use --force to replace it")
         if partial.exists() and not (resume or force):
             raise results.ResultsExistError(
                 f"{partial}: an interrupted sweep is there; use --resume or --force")

@@ -22,6 +22,11 @@ from bluerov_cli.simulate import Scenario
 from bluerov_cli.vehicle import WATER_DENSITY_KG_M3, Vehicle
 
 CONTROL_MODES = ("fixed", "tuned")
+MAX_SPEED_MPS = 20.0
+"""Current speeds above this [m/s] are typos, not oceans."""
+MAX_CV = 10.0
+MAX_SAMPLES = 1_000_000
+MAX_DURATION_S = 1e7
 ANTI_WINDUP = ("none", "clamp")
 LINEARISATIONS = ("operating-point", "still-water")
 
@@ -81,7 +86,10 @@ class Table:
             return None
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(name, f"must be a number, got {type(value).__name__} {value!r}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise self.error(name, "is too large") from None
         if not math.isfinite(value):
             raise self.error(name, f"must be finite, got {value}")
         if positive and value <= 0:
@@ -92,7 +100,7 @@ class Table:
             raise self.error(name, f"must be at most {maximum:g}, got {value:g}")
         return value
 
-    def integer(self, name, default=None, *, required=False, minimum=None) -> int:
+    def integer(self, name, default=None, *, required=False, minimum=None, maximum=None) -> int:
         value = self._get(name, default, required)
         if value is None:
             return None
@@ -100,6 +108,16 @@ class Table:
             raise self.error(name, f"must be an integer, got {type(value).__name__} {value!r}")
         if minimum is not None and value < minimum:
             raise self.error(name, f"must be at least {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise self.error(name, f"must be at most {maximum}, got {value}")
+        return value
+
+    def name(self, default: str) -> str:
+        """A run name: it becomes a folder under results/, so no separators, no dots only."""
+        value = self.string("name", default)
+        if not value or value.strip(".") == "" or any(ch in value for ch in "/\\\0") \
+                or value != value.strip():
+            raise self.error("name", f"must be a plain folder name, got {value!r}")
         return value
 
     def string(self, name, default=None, *, required=False, choices=None) -> str:
@@ -362,17 +380,27 @@ class Case:
 
 
 def _check_run_settings(case: Case) -> None:
+    """Checks of the run settings that involve several keys (also after overrides)."""
     where = case.path
-    if not (math.isfinite(case.duration_s) and case.duration_s > 0):
-        raise ConfigError(where, "simulation.duration_s", f"must be positive, got {case.duration_s}")
+    if not (math.isfinite(case.duration_s) and 0 < case.duration_s <= MAX_DURATION_S):
+        raise ConfigError(where, "simulation.duration_s",
+                          f"must be positive and at most {MAX_DURATION_S:g}, got {case.duration_s}")
     if not (math.isfinite(case.dt_s) and case.dt_s > 0):
         raise ConfigError(where, "simulation.dt_s", f"must be positive, got {case.dt_s}")
-    if case.dt_s > case.duration_s:
-        raise ConfigError(where, "simulation.dt_s", "must not exceed the duration")
     if case.record_interval_s < case.dt_s:
         raise ConfigError(where, "simulation.record_interval_s", "must be at least dt_s")
-    if case.samples < 1:
-        raise ConfigError(where, "simulation.samples", f"must be at least 1, got {case.samples}")
+    ratio = case.record_interval_s / case.dt_s
+    if abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise ConfigError(where, "simulation.record_interval_s",
+                          f"must be a whole number of steps of {case.dt_s:g} s, got "
+                          f"{case.record_interval_s:g} s")
+    if case.duration_s < 2 * case.record_interval_s:
+        raise ConfigError(where, "simulation.duration_s",
+                          f"must cover at least two record intervals "
+                          f"({2 * case.record_interval_s:g} s), got {case.duration_s:g} s")
+    if not 1 <= case.samples <= MAX_SAMPLES:
+        raise ConfigError(where, "simulation.samples",
+                          f"must be from 1 to {MAX_SAMPLES}, got {case.samples}")
     if case.seed < 0:
         raise ConfigError(where, "simulation.seed", f"must not be negative, got {case.seed}")
 
@@ -381,16 +409,16 @@ def load_case(path) -> Case:
     """Read and validate a case file (format: README, "Case files")."""
     path = Path(path).resolve() if Path(path).exists() else Path(path)
     top = Table(read_toml(path), path)
-    name = top.string("name", path.stem)
+    name = top.name(path.stem)
     description = top.string("description", "")
     vehicle_path = top.path_value("vehicle", required=True)
     vehicle = load_vehicle(vehicle_path)
 
     cur = top.table("current", required=True)
     current = CurrentModel(
-        speed_mps=cur.number("speed_mps", required=True, minimum=0),
-        heading_deg=cur.number("heading_deg", required=True),
-        cv=cur.number("cv", 0.0, minimum=0),
+        speed_mps=cur.number("speed_mps", required=True, minimum=0, maximum=MAX_SPEED_MPS),
+        heading_deg=cur.number("heading_deg", required=True, minimum=-360.0, maximum=360.0),
+        cv=cur.number("cv", 0.0, minimum=0, maximum=MAX_CV),
         correlation_time_s=cur.number("correlation_time_s", 30.0, positive=True))
     cur.finish()
 
@@ -410,27 +438,35 @@ def load_case(path) -> Case:
     base_case_path = control.path_value("base_case")
     if base_case_path is not None and mode != "tuned":
         raise control.error("base_case", "only tuned cases have a base case")
+    if base_case_path is None and mode == "tuned":
+        raise control.error("base_case", "a tuned case needs the base case whose bandwidth and "
+                            "phase margin it restores")
     linearisation = control.string("linearisation", "operating-point", choices=LINEARISATIONS)
     anti_windup = control.string("anti_windup", "none", choices=ANTI_WINDUP)
     control.finish()
     gains = load_gains(gains_path)
 
     sp = top.table("setpoint")
-    setpoint = (sp.number("x_m", 1.0), sp.number("y_m", 1.0),
-                math.radians(sp.number("heading_deg", 10.0)))
+    big = 1e6  # [m]; positions beyond are typos
+    setpoint = (sp.number("x_m", 1.0, minimum=-big, maximum=big),
+                sp.number("y_m", 1.0, minimum=-big, maximum=big),
+                math.radians(sp.number("heading_deg", 10.0, minimum=-360.0, maximum=360.0)))
     sp.finish()
     ini = top.table("initial")
-    initial = (ini.number("x_m", 0.0), ini.number("y_m", 0.0),
-               math.radians(ini.number("heading_deg", 0.0)), ini.number("u_mps", 0.0),
-               ini.number("v_mps", 0.0), math.radians(ini.number("r_deg_s", 0.0)))
+    initial = (ini.number("x_m", 0.0, minimum=-big, maximum=big),
+               ini.number("y_m", 0.0, minimum=-big, maximum=big),
+               math.radians(ini.number("heading_deg", 0.0, minimum=-360.0, maximum=360.0)),
+               ini.number("u_mps", 0.0, minimum=-MAX_SPEED_MPS, maximum=MAX_SPEED_MPS),
+               ini.number("v_mps", 0.0, minimum=-MAX_SPEED_MPS, maximum=MAX_SPEED_MPS),
+               math.radians(ini.number("r_deg_s", 0.0, minimum=-3600.0, maximum=3600.0)))
     ini.finish()
 
     sim = top.table("simulation")
-    duration = sim.number("duration_s", 600.0, positive=True)
+    duration = sim.number("duration_s", 600.0, positive=True, maximum=MAX_DURATION_S)
     dt = sim.number("dt_s", 0.01, positive=True)
     record = sim.number("record_interval_s", 0.1, positive=True)
-    seed = sim.integer("seed", 1, minimum=0)
-    samples = sim.integer("samples", 1, minimum=1)
+    seed = sim.integer("seed", 1, minimum=0, maximum=2**63 - 1)
+    samples = sim.integer("samples", 1, minimum=1, maximum=MAX_SAMPLES)
     sim.finish()
     top.finish()
 
@@ -546,8 +582,11 @@ def _alphas(table: Table) -> tuple:
     return tuple(out)
 
 
-def resolve_objective(value, *, base=None):
-    """An objective given as a name of ``configs/objectives/`` or a file path."""
+def resolve_objective(value, *, base=None, key=None):
+    """An objective given as a name of ``configs/objectives/`` or a file path.
+
+    ``base`` and ``key`` name the file and key that asked for it, for the error message.
+    """
     candidate = Path(value)
     if candidate.suffix != ".toml":
         shipped = Path(__file__).resolve().parent.parent / "configs" / "objectives"
@@ -555,7 +594,7 @@ def resolve_objective(value, *, base=None):
     elif base is not None and not candidate.is_absolute():
         candidate = Path(base).parent / candidate
     if not candidate.is_file():
-        raise ConfigError(candidate, None, f"objective not found: {value}")
+        raise ConfigError(base, key or "--objective", f"objective not found: {value}")
     return candidate.resolve()
 
 
@@ -626,12 +665,16 @@ class Sweep:
 def _expand_case_patterns(table: Table, patterns) -> list[Path]:
     if isinstance(patterns, str):
         patterns = [patterns]
-    if not isinstance(patterns, list) or not patterns or not all(isinstance(p, str) for p in patterns):
+    if not isinstance(patterns, list) or not patterns \
+            or not all(isinstance(p, str) for p in patterns):
         raise table.error("cases", "must be a non-empty list of case files or glob patterns")
+    import glob
+
     found = []
     for pattern in patterns:
-        matches = sorted(table.path.parent.glob(pattern)) if any(ch in pattern for ch in "*?[") \
-            else [table.path.parent / pattern]
+        full = str(table.path.parent / pattern)  # an absolute pattern stays absolute
+        matches = sorted(Path(m) for m in glob.glob(full)) if any(ch in pattern for ch in "*?[") \
+            else [Path(full)]
         matches = [m.resolve() for m in matches if m.is_file()]
         if not matches:
             raise table.error("cases", f"{pattern!r} matches no file")
@@ -643,16 +686,22 @@ def load_sweep(path) -> Sweep:
     """Read and validate a sweep file (format: README, "Sweeps")."""
     path = Path(path).resolve() if Path(path).exists() else Path(path)
     top = Table(read_toml(path), path)
-    name = top.string("name", path.stem)
+    name = top.name(path.stem)
     description = top.string("description", "")
     case_paths = _expand_case_patterns(top, top.raw("cases"))
     if "cases" not in top.data:
         raise top.error("cases", "missing value")
     cases = tuple(load_case(p) for p in case_paths)
-    samples = top.integer("samples", 1, minimum=1)
-    seed = top.integer("seed", 1, minimum=0)
+    samples = top.integer("samples", 1, minimum=1, maximum=MAX_SAMPLES)
+    seed = top.integer("seed", 1, minimum=0, maximum=2**63 - 1)
     timeseries = top.string("timeseries", "first-sample", choices=TIMESERIES_CHOICES)
-    duration = top.number("duration_s", None, positive=True)
+    duration = top.number("duration_s", None, positive=True, maximum=MAX_DURATION_S)
+    for case in cases:
+        try:
+            case.with_overrides(duration_s=duration, samples=samples, seed=seed)
+        except ConfigError as exc:
+            raise top.error("duration_s" if duration is not None else "samples",
+                            f"{Path(case.path).name}: {exc.message}") from None
     base_path = top.path_value("base_case")
     base_case = load_case(base_path) if base_path is not None else None
 
@@ -661,7 +710,8 @@ def load_sweep(path) -> Sweep:
     for objective_name in table.data:
         entry = table.table(objective_name)
         objective_path = entry.string("objective")
-        objective_path = (resolve_objective(objective_path, base=path)
+        objective_path = (resolve_objective(objective_path, base=path,
+                                            key=entry.key("objective"))
                           if objective_path is not None else None)
         gains_value = entry.string("gains", required=True)
         gains_path = (path.parent / gains_value).resolve()
@@ -709,11 +759,21 @@ def _grid_value(table: Table, key: str, value):
             raise table.error(key, f"file not found: {value}")
         load_gains(resolved)
         return resolved
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, int | float):
         raise table.error(key, f"must hold finite numbers, got {value!r}")
-    value = float(value)
-    if key in ("speed_mps", "cv") and value < 0:
-        raise table.error(key, f"values must be at least 0, got {value:g}")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise table.error(key, f"value too large: {value}") from None
+    if not math.isfinite(value):
+        raise table.error(key, f"must hold finite numbers, got {value!r}")
+    limits = {"speed_mps": (0.0, MAX_SPEED_MPS), "cv": (0.0, MAX_CV),
+              "heading_deg": (-360.0, 360.0)}
+    low, high = limits.get(key, (-math.inf, math.inf))
+    if value < low:
+        raise table.error(key, f"values must be at least {low:g}, got {value:g}")
+    if value > high:
+        raise table.error(key, f"values must be at most {high:g}, got {value:g}")
     if key == "correlation_time_s" and value <= 0:
         raise table.error(key, f"values must be positive, got {value:g}")
     return value

@@ -1,8 +1,13 @@
 """The closed-loop vector field of the planar BlueROV2 model on batch arrays.
 
 State layout ``(N_STATES, n_scenarios)``; one column per scenario, so that
-``x, y, psi = state[ETA]`` works on a whole batch. The same function serves one scenario and
-thousands: there is no second copy of the physics.
+``x, y, psi = state[ETA]`` works on a whole batch.
+
+The physics is written once, in :func:`vector_field`, with arithmetic and NumPy ufuncs only. The
+same function runs in two ways: NumPy evaluates it on whole rows of the batch (``state[3]`` is
+the surge velocity of every scenario), and, where numba is installed, it is compiled and called
+column by column (``state[3]`` is then one number). Both give the same trajectories to
+round-off (tests/test_engines.py); there is no second copy of the physics.
 
 Equations (DESIGN §2; paper Section 3 and 4.1):
 
@@ -18,12 +23,14 @@ Equations (DESIGN §2; paper Section 3 and 4.1):
 
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from bluerov_cli.pid import pid_derivatives
+from bluerov_cli.pid import pid_step
 
 ETA = slice(0, 3)
 NU = slice(3, 6)
@@ -38,6 +45,92 @@ STATE_NAMES = (
 )
 
 TWO_PI = 2.0 * math.pi
+
+# Rows of the packed parameter array (BatchParameters.packed), three per axis unless noted.
+P_INV_INERTIA, P_D_LIN, P_D_QUAD, P_LIMIT = 0, 3, 6, 9
+P_KP, P_KI, P_KD, P_N, P_SETPOINT, P_ANTI_WINDUP = 12, 15, 18, 21, 24, 27
+P_LOWPASS = 30  # one row
+N_PARAMS = 31
+
+# Rows of the packed inputs held over a step (StepInputs.packed).
+I_CURRENT_X, I_CURRENT_Y, I_NOISE = 0, 1, 2  # noise: three rows
+N_INPUTS = 5
+
+
+def vector_field(x, u, p, out):
+    """Write ``dx/dt`` of the closed loop into ``out``.
+
+    Written with arithmetic and ufuncs only, so that it works on batch rows (NumPy) and on
+    single columns (compiled by numba) alike.
+
+    Parameters
+    ----------
+    x : numpy.ndarray, shape (15, n) or (15,)
+        State (layout: :data:`STATE_NAMES`).
+    u : numpy.ndarray, shape (5, n) or (5,)
+        Inputs held over the step: earth-frame current velocity [m/s, m/s] and measurement
+        noise [m, m, rad].
+    p : numpy.ndarray, shape (31, n) or (31,)
+        Packed parameters (:meth:`BatchParameters.packed`).
+    out : numpy.ndarray, shape like ``x``
+        Derivative.
+    """
+    c = np.cos(x[2])
+    s = np.sin(x[2])
+    # Kinematics: [x', y'] = R(psi) [u, v]; psi' = r.
+    out[0] = x[3] * c - x[4] * s
+    out[1] = x[3] * s + x[4] * c
+    out[2] = x[5]
+
+    # Velocity relative to the water, body frame: nu_r = nu - R(psi)^T v_current.
+    ur = x[3] - (u[0] * c + u[1] * s)
+    vr = x[4] - (u[1] * c - u[0] * s)
+    rr = x[5]
+
+    # Rigid body, eq. (2), with the drag of eq. (3)-(5) and the saturated thrust.
+    tau_u = np.minimum(np.maximum(x[12], -p[9]), p[9])
+    tau_v = np.minimum(np.maximum(x[13], -p[10]), p[10])
+    tau_r = np.minimum(np.maximum(x[14], -p[11]), p[11])
+    out[3] = (tau_u - (p[3] + p[6] * np.abs(ur)) * ur) * p[0]
+    out[4] = (tau_v - (p[4] + p[7] * np.abs(vr)) * vr) * p[1]
+    out[5] = (tau_r - (p[5] + p[8] * np.abs(rr)) * rr) * p[2]
+
+    # PID on the measured earth-frame error, the heading error wrapped to (-pi, pi].
+    ex = p[24] - (x[0] + u[2])
+    ey = p[25] - (x[1] + u[3])
+    ep = wrap_angle(p[26] - (x[2] + u[4]))
+    out[6], out[9], cmd_x = pid_step(ex, x[6], x[9], p[12], p[15], p[18], p[21], p[9], p[27])
+    out[7], out[10], cmd_y = pid_step(ey, x[7], x[10], p[13], p[16], p[19], p[22], p[10],
+                                      p[28])
+    out[8], out[11], cmd_p = pid_step(ep, x[8], x[11], p[14], p[17], p[20], p[23], p[11],
+                                      p[29])
+
+    # Propulsion low-pass (Section 4.1) on tau_cmd = R(psi)^T u; the yaw moment passes.
+    out[12] = p[30] * ((cmd_x * c + cmd_y * s) - x[12])
+    out[13] = p[30] * ((cmd_y * c - cmd_x * s) - x[13])
+    out[14] = p[30] * (cmd_p - x[14])
+
+
+def wrap_angle(angle):
+    """Wrap angles to (-pi, pi] [rad]: ``angle + 2 pi floor(1/2 - angle/(2 pi))``.
+
+    The correction is applied only to angles outside (-pi, pi], so angles inside come back bit
+    for bit unchanged (also those a rounding of the floor would push across -pi), and each
+    element is wrapped on its own.
+    """
+    outside = (angle > math.pi) + (angle <= -math.pi)
+    return angle + outside * (TWO_PI * np.floor(0.5 - angle * (1.0 / TWO_PI)))
+
+
+def _default_engine() -> str:
+    if os.environ.get("BLUEROV_ENGINE", "").lower() == "numpy":
+        return "numpy"
+    return "numba" if importlib.util.find_spec("numba") is not None else "numpy"
+
+
+ENGINE = _default_engine()
+"""Which engine evaluates the vector field by default: ``numba`` when installed (and not
+disabled with ``BLUEROV_ENGINE=numpy``), else ``numpy``."""
 
 
 @dataclass(frozen=True)
@@ -88,14 +181,21 @@ class BatchParameters:
         values = {name: getattr(self, name)[:, columns] for name in _ARRAY_FIELDS}
         return BatchParameters(**values)
 
+    def packed(self) -> np.ndarray:
+        """All parameters as one C-contiguous array of shape (31, n) (rows ``P_...``)."""
+        n = self.n_scenarios
+        rows = [self.inverse_inertia, self.linear_damping, self.quadratic_damping,
+                self.thrust_limits, self.kp, self.ki, self.kd, self.n, self.setpoint,
+                self.anti_windup.astype(float), np.broadcast_to(self.lowpass_rad_s, (1, n))]
+        return np.ascontiguousarray(np.concatenate(rows, axis=0), dtype=float)
+
 
 _ARRAY_FIELDS = ("inertia", "linear_damping", "quadratic_damping", "lowpass_rad_s",
                  "thrust_limits", "kp", "ki", "kd", "n", "setpoint", "anti_windup")
 
 
-@dataclass
 class StepInputs:
-    """Exogenous inputs held over one integration step.
+    """Exogenous inputs held over one integration step, packed in one (5, n) array.
 
     Parameters
     ----------
@@ -105,69 +205,69 @@ class StepInputs:
         Measurement noise added to ``eta`` [m, m, rad].
     """
 
-    current_x: np.ndarray
-    current_y: np.ndarray
-    noise: np.ndarray
+    def __init__(self, current_x, current_y, noise):
+        self.packed = np.ascontiguousarray(np.vstack([np.atleast_2d(current_x),
+                                                      np.atleast_2d(current_y),
+                                                      np.atleast_2d(noise)]), dtype=float)
+
+    @classmethod
+    def from_packed(cls, packed: np.ndarray) -> StepInputs:
+        """Wrap an existing (5, n) array without copying it."""
+        inputs = cls.__new__(cls)
+        inputs.packed = packed
+        return inputs
+
+    @property
+    def current_x(self) -> np.ndarray:
+        return self.packed[I_CURRENT_X]
+
+    @property
+    def current_y(self) -> np.ndarray:
+        return self.packed[I_CURRENT_Y]
+
+    @property
+    def noise(self) -> np.ndarray:
+        return self.packed[I_NOISE:I_NOISE + 3]
 
     def subset(self, columns) -> StepInputs:
         """The inputs of the scenarios ``columns`` only."""
-        return StepInputs(self.current_x[columns], self.current_y[columns],
-                          self.noise[:, columns])
+        return StepInputs.from_packed(np.ascontiguousarray(self.packed[:, columns]))
 
     @classmethod
     def still(cls, n: int) -> StepInputs:
         """No current and no noise."""
-        return cls(np.zeros(n), np.zeros(n), np.zeros((3, n)))
-
-
-def wrap_angle(angle, out=None, work=None):
-    """Wrap angles to (-pi, pi] [rad]: ``angle + 2 pi floor(1/2 - angle/(2 pi))``.
-
-    Angles already inside (-pi, pi) come back bit for bit unchanged (the correction is an exact
-    zero), so wrapping never perturbs a trajectory that does not need it.
-    """
-    angle = np.asarray(angle, dtype=float)
-    if out is None:
-        out = np.empty_like(angle)
-    work = np.empty_like(angle) if work is None else work
-    np.multiply(angle, -1.0 / TWO_PI, out=work)
-    work += 0.5
-    np.floor(work, out=work)
-    work *= TWO_PI
-    return np.add(angle, work, out=out)
+        return cls.from_packed(np.zeros((N_INPUTS, n)))
 
 
 class ClosedLoop:
-    """The closed-loop vector field with preallocated work arrays.
+    """The closed-loop vector field of a batch, ``f(t, x, inputs, params)``.
 
-    ``ClosedLoop(params)(t, state, inputs, out)`` evaluates ``f(t, x, inputs, params)`` into
-    ``out`` with in-place ufuncs, so a step allocates nothing.
+    ``ClosedLoop(params)(t, state, inputs, out)`` evaluates :func:`vector_field` for every
+    scenario into ``out``, compiled column by column where numba is available.
 
     Parameters
     ----------
     params : BatchParameters
         Constants of the batch.
+    engine : str, optional
+        ``numba`` or ``numpy``; :data:`ENGINE` by default.
     """
 
-    def __init__(self, params: BatchParameters):
+    def __init__(self, params: BatchParameters, engine: str | None = None):
         self.params = params
-        n = params.n_scenarios
-        # Rows [-sin, cos, sin]: R(psi) = [[c, -s], [s, c]] has columns trig[1:3] and trig[0:2];
-        # R(psi)^T has columns trig[1::-1] = [c, -s] and trig[2:0:-1] = [s, c]. So a rotation
-        # is two products and a sum, whatever the batch size.
-        self._trig = np.empty((3, n))
-        self._pair = np.empty((2, n))
-        self._current_body = np.zeros((3, n))  # yaw row stays zero
-        self._nu_r = np.empty((3, n))
-        self._drag = np.empty((3, n))
-        self._tau = np.empty((3, n))
-        self._angle = np.empty(n)
-        self._command = np.empty((3, n))
-        self._scratch = np.empty((3, n))
-        self._neg_limits = -params.thrust_limits
-        self._inverse_inertia = params.inverse_inertia
-        self._has_linear_damping = bool(np.any(params.linear_damping))
-        self._windup = np.empty((3, n), dtype=bool) if params.anti_windup.any() else None
+        self.engine = engine or ENGINE
+        if self.engine not in ("numba", "numpy"):
+            raise ValueError(f"engine must be numba or numpy, got {self.engine!r}")
+        if self.engine == "numba" and importlib.util.find_spec("numba") is None:
+            raise ValueError("the numba engine needs numba installed")
+        self._packed = params.packed()
+        if self.engine == "numba":
+            from bluerov_cli import _kernels
+
+            self._packed_t = np.ascontiguousarray(self._packed.T)
+            self._field, self._step = _kernels.batch_field, _kernels.rk4_step
+        else:
+            self._field = self._step = None
 
     def __call__(self, t, state, inputs: StepInputs, out=None):
         """Write ``dx/dt`` for every scenario into ``out`` and return it.
@@ -183,80 +283,34 @@ class ClosedLoop:
         out : numpy.ndarray, shape (15, n), optional
             Output array.
         """
-        p = self.params
         if out is None:
             out = np.empty_like(state)
-        trig, pair = self._trig, self._pair
-        np.cos(state[2], out=trig[1])
-        np.sin(state[2], out=trig[2])
-        np.negative(trig[2], out=trig[0])
-        r_col1, r_col2 = trig[1:3], trig[0:2]  # columns of R(psi)
-        rt_col1, rt_col2 = trig[1::-1], trig[2:0:-1]  # columns of R(psi)^T
+        if self._field is not None:
+            self._field(state, inputs.packed, self._packed_t, out)
+        else:
+            vector_field(state, inputs.packed, self._packed, out)
+        return out
 
-        # Kinematics: [x', y'] = R(psi) [u, v]; psi' = r.
-        np.multiply(r_col1, state[3], out=out[0:2])
-        np.multiply(r_col2, state[4], out=pair)
-        out[0:2] += pair
-        out[2] = state[5]
+    def rk4_step(self, t, state, inputs: StepInputs, h, out):
+        """One compiled RK4 step of every column into ``out``; None where not compiled.
 
-        # Velocity relative to the water, body frame: nu_r = nu - R(psi)^T v_current.
-        current = self._current_body
-        np.multiply(rt_col1, inputs.current_x, out=current[0:2])
-        np.multiply(rt_col2, inputs.current_y, out=pair)
-        current[0:2] += pair
-        nu_r = self._nu_r
-        np.subtract(state[NU], current, out=nu_r)
-
-        # Drag magnitude (d_lin + d_quad |nu_r|) nu_r = -D, eq. (3)-(5).
-        drag = self._drag
-        np.abs(nu_r, out=drag)
-        drag *= p.quadratic_damping
-        if self._has_linear_damping:
-            drag += p.linear_damping
-        drag *= nu_r
-
-        # Rigid body, eq. (2): nu' = (clip(tau_f) + D) / (m + m_A).
-        tau = self._tau
-        tau_f = state[TAU_F]
-        np.minimum(tau_f, p.thrust_limits, out=tau)
-        np.maximum(tau, self._neg_limits, out=tau)
-        dnu = out[NU]
-        np.subtract(tau, drag, out=dnu)
-        dnu *= self._inverse_inertia
-
-        # PID on the measured earth-frame error; z_i' = e, so the error is built in out[Z_I].
-        error = out[Z_I]
-        np.add(state[ETA], inputs.noise, out=error)
-        np.subtract(p.setpoint, error, out=error)
-        # wrap_angle returns in-range angles bit for bit, so skipping it when no heading error
-        # needs it changes nothing, and keeps each column independent of the rest of the batch.
-        np.abs(error[2], out=self._angle)
-        if self._angle.max() >= math.pi:
-            wrap_angle(error[2], out=error[2], work=self._angle)
-        command = self._command
-        pid_derivatives(error, state[Z_I], state[Z_D], p.kp, p.ki, p.kd, p.n,
-                        dz_i=error, dz_d=out[Z_D], command=command, scratch=self._scratch)
-        if self._windup is not None:
-            self._clamp_integrators(state[Z_I], error)
-
-        # Propulsion low-pass (Section 4.1) on tau_cmd = R(psi)^T u; the yaw moment passes.
-        dtau = out[TAU_F]
-        np.multiply(rt_col1, command[0], out=dtau[0:2])
-        np.multiply(rt_col2, command[1], out=pair)
-        dtau[0:2] += pair
-        dtau[2] = command[2]
-        dtau -= tau_f
-        dtau *= p.lowpass_rad_s
+        Used by :func:`bluerov_cli.integrate.rk4` in place of its NumPy step when available.
+        """
+        if self._step is None or not np.isscalar(h):
+            return None
+        self._step(state, inputs.packed, self._packed_t, float(h), out)
         return out
 
     def subset(self, columns) -> ClosedLoop:
         """The vector field of the scenarios ``columns`` only."""
-        return ClosedLoop(self.params.subset(columns))
+        return ClosedLoop(self.params.subset(columns), engine=self.engine)
 
     def saturation_margin(self, state, columns=None):
         """``|tau_f| - limit`` [N, N, N m], shape (3, n): its zero crossings are the kinks of the
         vector field where a thrust enters or leaves saturation."""
-        limits = self.params.thrust_limits if columns is None else self.params.thrust_limits[:, columns]
+        limits = self.params.thrust_limits
+        if columns is not None:
+            limits = limits[:, columns]
         return np.abs(state[TAU_F]) - limits
 
     def kinks(self):
@@ -265,20 +319,6 @@ class ClosedLoop:
 
         return Kinks(values=self.saturation_margin, restrict=self.subset,
                      restrict_inputs=lambda u, columns: u.subset(columns))
-
-    def _clamp_integrators(self, z_i, dz_i):
-        """Conditional integration: hold ``z_i`` while ``|Ki z_i|`` is at the limit and growing.
-
-        ``dz_i`` holds the error on entry (``z_i' = e``).
-        """
-        p = self.params
-        integral = self._scratch
-        np.multiply(p.ki, z_i, out=integral)
-        windup = self._windup
-        np.greater_equal(np.abs(integral), p.thrust_limits, out=windup)
-        windup &= (integral * p.ki * dz_i) > 0
-        windup &= p.anti_windup
-        dz_i[windup] = 0.0
 
 
 def equilibrium_thrust(vehicle_params: BatchParameters, relative_velocity) -> np.ndarray:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bluerov_cli.dynamics import StepInputs
+from bluerov_cli.dynamics import I_CURRENT_X, I_CURRENT_Y, I_NOISE, N_INPUTS, StepInputs
 
 NOISE_LEVELS = {
     "off": (0.0, 0.0, 0.0),
@@ -136,11 +136,11 @@ class BatchEnvironment:
 
         b = self.block_steps
         self._block_start = None
-        self._current_x = np.empty((b, n))
-        self._current_y = np.empty((b, n))
-        self._noise = np.zeros((b, 3, n))
-        self._inputs = [StepInputs(self._current_x[j], self._current_y[j], self._noise[j])
-                        for j in range(b)]
+        self._packed = np.zeros((b, N_INPUTS, n))  # per step: current x, y and noise rows
+        self._current_x = self._packed[:, I_CURRENT_X]
+        self._current_y = self._packed[:, I_CURRENT_Y]
+        self._noise = self._packed[:, I_NOISE:I_NOISE + 3]
+        self._inputs = [StepInputs.from_packed(self._packed[j]) for j in range(b)]
         if not self._varying.any():
             vx, vy = mean_speed * np.cos(mean_heading), mean_speed * np.sin(mean_heading)
             self._current_x[:] = vx

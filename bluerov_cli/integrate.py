@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 
 RK4_REAL_STABILITY_LIMIT = 2.78
-"""RK4 is stable for a real mode ``lambda`` while ``|lambda| dt`` stays below 2.785 (we use 2.78)."""
+"""RK4 is stable for a real mode ``lambda`` while ``|lambda| dt`` stays below 2.785 (2.78 here)."""
 
 
 def largest_stable_step(rate) -> float:
-    """Largest step [s] that keeps a real mode of decay ``rate`` [1/s] inside RK4's stability region."""
+    """Largest step [s] keeping a real mode of decay ``rate`` [1/s] in RK4's stability region."""
     return RK4_REAL_STABILITY_LIMIT / float(rate)
 
 
@@ -106,7 +106,14 @@ class _Stepper:
         self.k1, self.k2, self.k3, self.k4, self.stage = (np.empty(shape) for _ in range(5))
 
     def step(self, f, t, x, u, h, out):
-        """Write ``x(t + h)`` into ``out`` (which must not be ``x``)."""
+        """Write ``x(t + h)`` into ``out`` (which must not be ``x``).
+
+        A vector field with a compiled ``rk4_step`` (same operations, stages kept per column)
+        takes the step itself.
+        """
+        compiled = getattr(f, "rk4_step", None)
+        if compiled is not None and compiled(t, x, u, h, out) is not None:
+            return out
         k1, k2, k3, k4, stage = self.k1, self.k2, self.k3, self.k4, self.stage
         half = 0.5 * h
         f(t, x, u, k1)

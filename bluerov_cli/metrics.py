@@ -129,9 +129,13 @@ def tracking_metrics(t, y, setpoint, *, settling_time=None, tail_s=100.0):
     """
     t = np.asarray(t, dtype=float)
     error = np.abs(np.asarray(y, dtype=float) - np.asarray(setpoint, dtype=float))
-    out = {"iae": np.trapezoid(error, t, axis=0)}
+    # Sums along a contiguous last axis, one trajectory per row: numpy then adds each row the
+    # same way (pairwise) whatever the number of trajectories, so a scenario's IAE and RMS do
+    # not depend on its batch.
+    rows = np.ascontiguousarray(error.T)
+    out = {"iae": np.trapezoid(rows, t, axis=1)}
     tail = t >= t[-1] - tail_s - 1e-9 * max(1.0, abs(t[-1]))
-    out["rms_error_tail"] = np.sqrt(np.mean(error[tail] ** 2, axis=0))
+    out["rms_error_tail"] = np.sqrt(np.mean(np.ascontiguousarray(rows[:, tail]) ** 2, axis=1))
     if settling_time is not None:
         settling_time = np.asarray(settling_time, dtype=float)
         after = (t - t[0])[:, None] >= settling_time[None, :]

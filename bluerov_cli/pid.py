@@ -100,31 +100,33 @@ class GainSet:
         return np.array([g.as_tuple() for g in self.axes]).T
 
 
-def pid_derivatives(error, z_i, z_d, kp, ki, kd, n, *, dz_i, dz_d, command, scratch):
-    """Evaluate the PID state derivatives and output on batch arrays, in place.
+def pid_step(error, z_i, z_d, kp, ki, kd, n, limit, clamp):
+    """PID state derivatives and output, eq. (6) in Simulink's filtered form.
 
-    All arrays have shape (3, n_scenarios); the outputs are written into ``dz_i``, ``dz_d`` and
-    ``command``; ``scratch`` is a work array of the same shape.
+    Arithmetic and ufuncs only, so that it works on batch rows (NumPy) and on scalars inside the
+    compiled vector field alike.
 
     Parameters
     ----------
-    error : numpy.ndarray
-        Control error ``e`` [m, m, rad].
-    z_i, z_d : numpy.ndarray
+    error : float or numpy.ndarray
+        Control error ``e`` [m or rad].
+    z_i, z_d : float or numpy.ndarray
         Integrator and derivative-filter states.
-    kp, ki, kd, n : numpy.ndarray
-        Gains per axis and scenario.
-    dz_i, dz_d, command : numpy.ndarray
-        Outputs: ``z_i'``, ``z_d'`` and ``u`` [N, N, N m]; ``dz_i`` may be ``error`` itself.
-    scratch : numpy.ndarray
-        Work space.
+    kp, ki, kd, n : float or numpy.ndarray
+        Gains.
+    limit : float or numpy.ndarray
+        Thrust limit of the axis [N or N m], for the anti-windup clamp.
+    clamp : float or numpy.ndarray
+        1 to hold the integrator while the integral term alone is at the limit and the error
+        would push it further (conditional integration), 0 for none.
+
+    Returns
+    -------
+    tuple
+        ``(z_i', z_d', u)`` with ``u`` the command [N or N m].
     """
-    if dz_i is not error:
-        np.copyto(dz_i, error)
-    np.multiply(kd, error, out=dz_d)
-    dz_d -= z_d
-    dz_d *= n
-    np.multiply(kp, error, out=command)
-    np.multiply(ki, z_i, out=scratch)
-    command += scratch
-    command += dz_d
+    integral = ki * z_i
+    hold = clamp * ((np.abs(integral) >= limit) * (integral * ki * error > 0.0))
+    dz_i = error * (1.0 - hold)
+    dz_d = n * (kd * error - z_d)
+    return dz_i, dz_d, kp * error + integral + dz_d

@@ -1,4 +1,4 @@
-"""Every figure of bluerov. Each function takes ``ax=None`` (or ``axes=None``) and returns the figure.
+"""Every figure of bluerov. Each takes ``ax=None`` (or ``axes=None``) and returns the figure.
 
 The Agg backend is used throughout; nothing is ever shown on screen.
 """
@@ -61,7 +61,7 @@ def plot_positions(result, *, axes=None, title=None, label="response", color="C0
     """
     fig, axes = _new_axes(axes, 3)
     t = result.time_s
-    setpoint = result.scenarios[0].setpoint
+    setpoint = result.scenarios[0].target
     for ax, name, target in zip(axes, ("x", "y", "psi"), setpoint):
         _spread(ax, t, _display(name, result.signal(name)), color, label)
         ax.axhline(_display(name, target), color="k", ls="--", lw=0.9, label="set-point")
@@ -93,8 +93,8 @@ def plot_track(result, *, ax=None, title=None):
     heading = math.radians(current.heading_deg)
     origin = (sc.setpoint[0] - 0.5 * arrow * math.cos(heading),
               sc.setpoint[1] - 0.5 * arrow * math.sin(heading))
-    ax.annotate("", xy=(origin[0] + arrow * math.cos(heading), origin[1] + arrow * math.sin(heading)),
-                xytext=origin, arrowprops={"arrowstyle": "->", "color": "C3", "lw": 2})
+    tip = (origin[0] + arrow * math.cos(heading), origin[1] + arrow * math.sin(heading))
+    ax.annotate("", xy=tip, xytext=origin, arrowprops={"arrowstyle": "->", "color": "C3", "lw": 2})
     ax.plot([], [], color="C3", lw=2,
             label=f"current {current.speed_mps:g} m/s toward {current.heading_deg:g}°")
     ax.set_aspect("equal", adjustable="datalim")
@@ -253,7 +253,7 @@ def plot_linear_vs_nonlinear(closed_loops: dict, result, *, axes=None, title=Non
     sc = result.scenarios[0]
     for ax, axis, name, i in zip(panels, names, ("x", "y", "psi"), range(3)):
         y = result.signal(name)[:, 0]
-        step = sc.setpoint[i] - sc.initial_state[i]
+        step = sc.target[i] - sc.initial_state[i]
         response = control.step_response(closed_loops[axis], T=t)
         ax.plot(t, np.squeeze(response.outputs), color="C0", lw=1.2, label="linear model")
         ax.plot(t, (y - sc.initial_state[i]) / step, color="C1", lw=1.2,
@@ -271,8 +271,9 @@ def plot_linear_vs_nonlinear(closed_loops: dict, result, *, axes=None, title=Non
 def write_tuning_plots(folder, plants: dict, gains, margins: dict, trajectory, *, title):
     """The figures of ``bluerov tune``: Bode plot with margins, linear step responses and, with a
     nonlinear run, linear against nonlinear response."""
-    import control
     from pathlib import Path
+
+    import control
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -71,6 +71,10 @@ def check_destination(path, *, force: bool) -> Path:
         raise ResultsExistError(f"{path}: results folder exists; use --force to replace it")
     if path.exists() and not path.is_dir():
         raise ResultsExistError(f"{path}: exists and is not a folder")
+    if path.exists() and any(path.iterdir()) and not (path / "manifest.toml").is_file():
+        # --force replaces results, never a folder that holds something else.
+        raise ResultsExistError(f"{path}: not a bluerov results folder (no manifest.toml); "
+                                "not replacing it")
     return path
 
 
@@ -100,7 +104,7 @@ def staged_folder(final):
 
 
 def git_revision() -> str:
-    """The package checkout's git revision, with ``+dirty`` for local changes; ``unknown`` if none."""
+    """The checkout's git revision, ``+dirty`` with local changes, ``unknown`` outside git."""
     root = Path(__file__).resolve().parent.parent
     try:
         rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from bluerov_cli import AXES
-from bluerov_cli.dynamics import N_STATES, BatchParameters, ClosedLoop
+from bluerov_cli.dynamics import N_STATES, BatchParameters, ClosedLoop, wrap_angle
 from bluerov_cli.environment import BatchEnvironment, CurrentModel
 from bluerov_cli.errors import SimulationError, StabilityError
 from bluerov_cli.integrate import RK4_REAL_STABILITY_LIMIT, Recorder, largest_stable_step, rk4
@@ -90,6 +90,17 @@ class Scenario:
             raise ValueError("noise_sigma and setpoint need 3 values, initial_state 6")
         if self.record_interval_s < self.dt_s:
             raise ValueError("record_interval_s must be at least dt_s")
+
+    @property
+    def target(self) -> tuple:
+        """The position the closed loop settles at [m, m, rad].
+
+        The heading error is wrapped, so the heading goes the short way and settles at the
+        set-point heading plus a whole number of turns: ``psi_0 + wrap(psi_d - psi_0)``.
+        """
+        psi0 = self.initial_state[2]
+        return (self.setpoint[0], self.setpoint[1],
+                psi0 + float(wrap_angle(self.setpoint[2] - psi0)))
 
     @property
     def n_steps(self) -> int:
@@ -246,12 +257,13 @@ class SimulationResult:
     def axis_metrics(self) -> dict[str, dict[str, np.ndarray]]:
         """Time-domain metrics per axis (DESIGN §5), each an array over scenarios.
 
-        The step runs from the initial state to the set-point; the final value is the set-point.
+        The step runs from the initial state to :attr:`Scenario.target` (the set-point, the
+        heading taken the short way), which is also the final value.
         Keys per axis: ``rise_time_s``, ``settling_time_s``, ``overshoot_pct``, ``iae``,
         ``rms_error_tail``, ``max_error_after_settling``, ``saturation_time_s`` (positions in
         m and rad; IAE in m s and rad s).
         """
-        setpoints = np.array([sc.setpoint for sc in self.scenarios], dtype=float).T
+        setpoints = np.array([sc.target for sc in self.scenarios], dtype=float).T
         initial = np.array([sc.initial_state[:3] for sc in self.scenarios], dtype=float).T
         limits = np.array([sc.vehicle.thrust_limits for sc in self.scenarios], dtype=float).T
         out = {}

@@ -159,14 +159,13 @@ def run_chunk(items) -> tuple[str, str | None]:
                               axis_labels=[linear_columns(item, linear_cache) for item in group])
         for k, p in enumerate(positions):
             metric_parts[p] = frame.iloc[3 * k:3 * k + 3]
-        kept = [k for k, item in enumerate(group) if item.keep_timeseries]
-        if kept:
-            series = timeseries_frame(result, kept)
-            series.insert(1, "objective", [group[k].labels["objective"]
-                                           for k in kept for _ in result.time_s])
-            series_parts.append((min(group[k].scenario.index for k in kept), series))
+        for k, item in enumerate(group):
+            if item.keep_timeseries:
+                series = timeseries_frame(result, [k])
+                series.insert(1, "objective", item.labels["objective"])
+                series_parts.append((item.scenario.index, series))
     metrics_text = _csv(pd.concat(metric_parts, ignore_index=True))
-    series_parts.sort(key=lambda part: part[0])
+    series_parts.sort(key=lambda part: part[0])  # scenario order, whatever the grouping
     series_text = (_csv(pd.concat([s for _, s in series_parts], ignore_index=True))
                    if series_parts else None)
     return metrics_text, series_text

@@ -1098,10 +1098,10 @@ def search_axis(plant, objective: Objective, *, n_factor=100.0, ms_max=2.0,
                 alphas=(None,), max_filter_rad_s=None) -> GridSearchResult:
     """:func:`grid_search` with each free-parameter choice of ``alphas`` in turn.
 
-    ``None`` or ``"max-integral-gain"`` is the max-Ki choice. The first choice with a grid point meeting the objective
-    wins; its result keeps the records of the choices tried before it. Max-Ki designs of a
-    double integrator (yaw, or any axis in still water) overshoot 29-37 % at Ms <= 2, so the
-    shipped objectives fall back to a fixed ``alpha``.
+    ``None`` or ``"max-integral-gain"`` is the max-Ki choice. The first choice with a grid point
+    meeting the objective wins; its result keeps the records of the choices tried before it.
+    Max-Ki designs of a double integrator (yaw, or any axis in still water) overshoot 29-37 %
+    at Ms <= 2, so the shipped objectives fall back to a fixed ``alpha``.
     """
     tried = []
     for alpha in alphas:
@@ -1142,9 +1142,8 @@ def tune_case(case, objective: Objective, *, n_factor=100.0, ms_max=2.0, alphas=
         Simulate the chosen gains under the case's current and report time-domain metrics.
     """
     from bluerov_cli import __version__
-    from bluerov_cli.pid import GainSet
-
     from bluerov_cli.integrate import RK4_REAL_STABILITY_LIMIT
+    from bluerov_cli.pid import GainSet
 
     linearisation = linearisation or case.linearisation
     plants = case_plants(case, linearisation)

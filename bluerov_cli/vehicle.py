@@ -126,4 +126,5 @@ class Vehicle:
             ``-dD_i/dnu_r_i`` [N s/m, N s/m, N m s/rad].
         """
         nu_r = np.asarray(relative_velocity, dtype=float)
-        return np.asarray(self.linear_damping) + 2.0 * np.asarray(self.quadratic_damping) * np.abs(nu_r)
+        quadratic = np.asarray(self.quadratic_damping)
+        return np.asarray(self.linear_damping) + 2.0 * quadratic * np.abs(nu_r)

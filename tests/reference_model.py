@@ -7,7 +7,8 @@ physics as well as the integrator. Used with ``scipy.integrate.solve_ivp`` at ti
 import math
 
 
-def reference_rhs(t, s, *, M, d_lin, d_quad, w_f, limits, gains, setpoint, current, noise=(0, 0, 0)):
+def reference_rhs(t, s, *, M, d_lin, d_quad, w_f, limits, gains, setpoint, current,
+                  noise=(0, 0, 0)):
     x, y, psi, u, v, r = s[0:6]
     zi = s[6:9]
     zd = s[9:12]

@@ -94,6 +94,18 @@ BAD_INPUTS = [
      ["paper-balanced.toml", "surge.kp", "must be a number"]),
     ("bad vehicle", "vehicles/bluerov2-paper.toml", "mass_kg = 10.565", "mass_kg = 0",
      ["bluerov2-paper.toml", "mass_kg", "positive"]),
+    ("empty name", "cases/1-30-0.1-fx-lv1.toml", 'name = "1-30-0.1-fx-lv1"', 'name = ""',
+     ["name", "plain folder name"]),
+    ("path as name", "cases/1-30-0.1-fx-lv1.toml", 'name = "1-30-0.1-fx-lv1"', 'name = "../x"',
+     ["name", "plain folder name"]),
+    ("huge number", "cases/1-30-0.1-fx-lv1.toml", "duration_s = 600.0",
+     "duration_s = 1" + "0" * 400, ["simulation.duration_s", "too large"]),
+    ("absurd speed", "cases/1-30-0.1-fx-lv1.toml", "speed_mps = 1.0", "speed_mps = 1e300",
+     ["current.speed_mps", "at most 20"]),
+    ("record not a multiple of dt", "cases/1-30-0.1-fx-lv1.toml", "record_interval_s = 0.1",
+     "record_interval_s = 0.015", ["simulation.record_interval_s", "whole number of steps"]),
+    ("tuned without base case", "cases/1-30-0.1-tn-lv2.toml",
+     'base_case = "1-30-0.1-fx-lv1.toml"\n', "", ["control.base_case", "needs the base case"]),
 ]
 
 
@@ -103,7 +115,9 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(configs, tmp_path, w
                                                             new, fragments):
     edit(configs / target, old, new)
     out = tmp_path / "out"
-    result = run_short(configs / "cases" / "1-30-0.1-fx-lv1.toml", out)
+    case = configs / target if target.startswith("cases/") else \
+        configs / "cases" / "1-30-0.1-fx-lv1.toml"
+    result = run_short(case, out)
     assert result.exit_code == 2, result.output
     lines = [line for line in result.output.splitlines() if line.strip()]
     assert len(lines) == 1, result.output
@@ -112,9 +126,19 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(configs, tmp_path, w
     assert "Traceback" not in result.output
     assert not out.exists()
     # validate finds the same problem, also with exit 2
-    check = invoke("validate", configs / "cases" / "1-30-0.1-fx-lv1.toml")
+    check = invoke("validate", case)
     assert check.exit_code == 2
     assert fragments[-1] in check.output
+
+
+def test_force_never_replaces_a_folder_that_is_not_results(tmp_path):
+    precious = tmp_path / "precious"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("years of work")
+    result = run_short(BASE, precious, "--force")
+    assert result.exit_code == 2
+    assert "not a bluerov results folder" in result.output
+    assert (precious / "thesis.tex").read_text() == "years of work"
 
 
 def test_missing_case_file(tmp_path):
@@ -154,8 +178,8 @@ def test_failure_midway_leaves_no_half_written_file(tmp_path, monkeypatch):
 
 
 def test_validate_accepts_every_shipped_file():
-    files = sorted((ROOT / "configs").glob("cases/*.toml")) + sorted(
-        (ROOT / "configs").glob("gains/*.toml")) + sorted((ROOT / "configs").glob("vehicles/*.toml"))
+    files = [f for kind in ("cases", "gains", "vehicles", "objectives", "sweeps")
+             for f in sorted((ROOT / "configs" / kind).glob("*.toml"))]
     result = invoke("validate", *files)
     assert result.exit_code == 0, result.output
     assert result.output.count("ok ") == len(files)

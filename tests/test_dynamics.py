@@ -160,3 +160,26 @@ def test_diverged_scenario_is_marked_and_the_batch_goes_on(still_base_scenario):
     assert 0.0 < together.diverged_at_s[1] < 100.0
     assert np.isnan(together.diverged_at_s[0])
     assert np.array_equal(together.data[:, :, 0], alone.data[:, :, 0])
+
+
+def test_wrapping_is_per_scenario_even_beside_a_diverged_one(still_base_scenario):
+    """A diverging batch-mate (NaN state) changes nothing for a scenario whose heading error
+    needs wrapping, and the metrics of the wrapped heading measure the short way round."""
+    yaw = GainSet(still_base_scenario.gains.surge, still_base_scenario.gains.sway,
+                  PIDGains(2.0, 0.05, 1.5, 100.0))
+    turning = replace(still_base_scenario, gains=yaw, current=CurrentModel(0.0, 0.0),
+                      setpoint=(0.0, 0.0, math.radians(170.0)),
+                      initial_state=(0.0, 0.0, math.radians(-170.0), 0.0, 0.0, 0.0),
+                      duration_s=200.0)
+    bad = GainSet(PIDGains(1e7, 0.0, 0.0, 100.0), still_base_scenario.gains.sway,
+                  still_base_scenario.gains.yaw, name="bad")
+    diverging = replace(turning, gains=bad, setpoint=(1.0, 0.0, math.radians(170.0)),
+                        vehicle=replace(turning.vehicle, thrust_limits=(1e300, 88.3, 17.5)))
+    alone = simulate([turning])
+    together = simulate([diverging, turning])
+    assert together.status == ["diverged", "ok"]
+    assert np.array_equal(together.data[:, :, 1], alone.data[:, :, 0])
+    assert_allclose(turning.target[2], math.radians(-190.0), rtol=1e-12)
+    yaw_metrics = alone.axis_metrics()["yaw"]
+    assert np.isfinite(yaw_metrics["rise_time_s"][0]) and yaw_metrics["rise_time_s"][0] < 20.0
+    assert yaw_metrics["rms_error_tail"][0] < math.radians(0.2)  # over the last 100 s

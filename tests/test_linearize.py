@@ -55,7 +55,8 @@ def test_operating_point_damping_is_the_drag_slope(base_case):
 def test_coupling_found_where_current_meets_vehicle_at_an_angle(base_case):
     vehicle = base_case.vehicle
     op = operating_point(vehicle, CurrentModel(1.0, 30.0), math.radians(10.0))
-    terms = {(r, c): v for r, c, v in numerical_linearisation(vehicle, op).coupling_terms(vehicle, op)}
+    found = numerical_linearisation(vehicle, op).coupling_terms(vehicle, op)
+    terms = {(r, c): v for r, c, v in found}
     assert ("u", "psi") in terms and ("v", "psi") in terms
     aligned = operating_point(vehicle, CurrentModel(1.0, 10.0), math.radians(10.0), "still-water")
     assert numerical_linearisation(vehicle, aligned).coupling_terms(vehicle, aligned) == []

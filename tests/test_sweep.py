@@ -63,8 +63,11 @@ def test_metrics_identical_across_workers_chunking_and_dask(configs, tmp_path):
     two = invoke("sweep", sweep, "--out", tmp_path / "two", "--workers", 2, "--batch-size", 7,
                  "--quiet")
     assert two.exit_code == 0, two.output
+    single = invoke("sweep", sweep, "--out", tmp_path / "single", "--batch-size", 1, "--quiet")
+    assert single.exit_code == 0, single.output
     reference = (tmp_path / "one" / "metrics.csv").read_bytes()
     assert reference == (tmp_path / "two" / "metrics.csv").read_bytes()
+    assert reference == (tmp_path / "single" / "metrics.csv").read_bytes()
     assert (tmp_path / "one" / "timeseries.csv").read_bytes() == \
         (tmp_path / "two" / "timeseries.csv").read_bytes()
     assert len(reference.decode().splitlines()) == 1 + 24 * 3
@@ -137,6 +140,12 @@ BAD = [
      ["cases", "matches no file"]),
     ("negative samples", "samples = 3", "samples = -2", ["samples", "at least 1"]),
     ("bad noise level", 'noise = ["lv1", "lv2"]', 'noise = ["lv9"]', ["grid.noise", "lv9"]),
+    ("absurd grid speed", "cv = [0.0, 0.15]", "cv = [0.0, 0.15]\nspeed_mps = [1e300]",
+     ["grid.speed_mps", "at most 20"]),
+    ("duration too short", "duration_s = 8.0", "duration_s = 0.001", ["duration_s", "two record"]),
+    ("missing objective", '[objectives.paper]\ngains = "gains/paper-balanced.toml"',
+     '[objectives.paper]\ngains = "gains/nothing.toml"\nobjective = "nope"',
+     ["small.toml", "objectives.paper.objective", "objective not found"]),
 ]
 
 
@@ -175,6 +184,29 @@ def test_retuned_gains_of_the_sweep_restore_the_base_targets(configs, tmp_path):
                                                         * plants[r["axis"]])
         assert_allclose(wgc, targets[r["axis"]]["bandwidth_rad_s"], rtol=1e-3)
         assert abs(pm - targets[r["axis"]]["phase_margin_deg"]) < 0.1
+
+
+def test_cases_with_other_steps_keep_scenario_order(configs, tmp_path):
+    """Cases with different record intervals run in separate groups of a chunk; the tables still
+    come out in scenario order, whatever the chunking."""
+    other = configs / "cases" / "coarse.toml"
+    other.write_text((configs / "cases" / "1-30-0.1-fx-lv1.toml").read_text()
+                     .replace('name = "1-30-0.1-fx-lv1"', 'name = "coarse"')
+                     .replace("record_interval_s = 0.1", "record_interval_s = 0.2"))
+    sweep = configs / "mixed.toml"
+    sweep.write_text(f"""
+name = "mixed"
+cases = ["cases/1-30-0.1-fx-lv1.toml", "{other}", "cases/1-30-0.1-fx-lv2.toml"]
+samples = 2
+duration_s = 3.0
+timeseries = "all"
+""")
+    for size in (1024, 1):
+        result = invoke("sweep", sweep, "--out", tmp_path / f"m{size}", "--batch-size", size,
+                        "--quiet")
+        assert result.exit_code == 0, result.output
+    for name in ("metrics.csv", "timeseries.csv"):
+        assert (tmp_path / "m1024" / name).read_bytes() == (tmp_path / "m1" / name).read_bytes()
 
 
 def test_shipped_sweeps_validate():
