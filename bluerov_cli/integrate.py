@@ -205,7 +205,10 @@ def _split_kinked_steps(kinks, t, x, x_next, u, dt, side_before):
     Returns which side of each switching function the columns end on.
     """
     side_after = kinks.values(x_next, None) > 0
-    crossed = np.flatnonzero((side_after != side_before).any(axis=0))
+    changed = side_after != side_before
+    if not changed.any():  # the common case, checked with one cheap reduction
+        return side_after
+    crossed = np.flatnonzero(changed.any(axis=0))
     if crossed.size:
         f_sub = kinks.restrict(crossed)
         u_sub = None if u is None else kinks.restrict_inputs(u, crossed)

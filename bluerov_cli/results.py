@@ -118,16 +118,19 @@ def git_revision() -> str:
 
 
 def package_versions() -> dict:
-    """Versions of the packages that shape the numbers."""
-    import control
-    import matplotlib
-    import numpy
-    import scipy
+    """Versions of the packages that shape the numbers (read from metadata, not imported)."""
+    from importlib.metadata import PackageNotFoundError, version
 
-    return {"bluerov-cli": __version__, "python": platform.python_version(),
-            "numpy": numpy.__version__, "scipy": scipy.__version__,
-            "control": control.__version__, "pandas": pd.__version__,
-            "matplotlib": matplotlib.__version__}
+    out = {"bluerov-cli": __version__, "python": platform.python_version()}
+    for name in ("numpy", "scipy", "control", "pandas", "matplotlib", "numba"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    from bluerov_cli.dynamics import ENGINE
+
+    out["engine"] = ENGINE
+    return out
 
 
 def manifest(*, command: str, config: dict, seed: int | None, wall_time_s: float,
