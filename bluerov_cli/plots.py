@@ -340,12 +340,22 @@ def plot_case_step_metrics(metrics, objective: str, *, axes=None, title=None):
     return fig
 
 
+MAX_LINE_POINTS = 2000
+"""Long records are thinned to this many points per line for drawing (no visible change)."""
+
+
+def _thin(rows):
+    step = max(1, len(rows) // MAX_LINE_POINTS)
+    return rows.iloc[::step]
+
+
 def plot_case_series(series, variable: str, objectives, *, axes=None, title=None):
     """One variable of every case (first sample), one panel per objective (Figures 16-18)."""
     fig, panels = _new_axes(axes, len(objectives), sharex=True)
     for ax, objective in zip(panels, objectives):
         frame = series[(series["objective"] == objective) & (series["sample"] == 0)]
         for k, (case, rows) in enumerate(frame.groupby("case", sort=False)):
+            rows = _thin(rows)
             ax.plot(rows["time_s"], rows[variable], lw=1.0, color=f"C{k % 10}", label=case)
         ax.set_ylabel(SERIES.get(variable, variable))
         ax.set_title(f"{objective}", fontsize=10)
@@ -364,19 +374,29 @@ def tuned_pairs(cases) -> list[tuple[str, str]]:
             if "-tn-" in c and c.replace("-tn-", "-fx-") in names]
 
 
-def plot_fixed_vs_tuned(series, variable: str, objective: str, *, axes=None, title=None):
-    """Fixed against re-tuned gains, one panel per case pair (Figures 19-21)."""
+def plot_fixed_vs_tuned(series, objective: str, *, axes=None, title=None):
+    """Fixed against re-tuned gains (Figures 19-21): a row per case pair, x, y and heading."""
     frame = series[(series["objective"] == objective) & (series["sample"] == 0)]
-    pairs = tuned_pairs(list(dict.fromkeys(frame["case"])))
-    fig, panels = _new_axes(axes, max(len(pairs), 1), sharex=True)
-    for ax, (fixed, tuned) in zip(panels, pairs):
-        for name, color, label in ((fixed, "C0", "fixed"), (tuned, "C1", "re-tuned")):
-            rows = frame[frame["case"] == name]
-            ax.plot(rows["time_s"], rows[variable], color=color, lw=1.0, label=f"{label}: {name}")
-        ax.set_ylabel(SERIES.get(variable, variable))
-        ax.legend(fontsize=7, loc="best")
-    panels[-1].set_xlabel("time [s]")
-    fig.suptitle(title or f"{objective}: fixed vs re-tuned gains, {SERIES.get(variable, variable)}")
+    pairs = tuned_pairs(list(dict.fromkeys(frame["case"]))) or [(None, None)]
+    if axes is None:
+        fig, grid = plt.subplots(len(pairs), len(SERIES), figsize=(15, 2.6 * len(pairs) + 0.8),
+                                 sharex=True, squeeze=False)
+    else:
+        grid = np.asarray(axes).reshape(len(pairs), len(SERIES))
+        fig = grid[0, 0].figure
+    for row, (fixed, tuned) in enumerate(pairs):
+        for col, variable in enumerate(SERIES):
+            ax = grid[row, col]
+            for name, color, label in ((fixed, "C0", "fixed"), (tuned, "C1", "re-tuned")):
+                rows = _thin(frame[frame["case"] == name])
+                ax.plot(rows["time_s"], rows[variable], color=color, lw=1.0,
+                        label=f"{label}: {name}")
+            ax.set_ylabel(SERIES[variable])
+            if col == 0:
+                ax.legend(fontsize=7, loc="best")
+    for ax in grid[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(title or f"{objective}: fixed vs re-tuned gains")
     fig.tight_layout()
     return fig
 
@@ -460,10 +480,9 @@ def write_sweep_plots(folder, results_folder, metrics) -> list:
             keep(plot_case_series(series, variable, objectives,
                                   title=f"{SERIES[variable]} of every case"),
                  f"cases-{variable.split('_')[0]}.png")
+        if tuned_pairs(list(dict.fromkeys(series["case"]))):
             for objective in objectives:
-                if tuned_pairs(list(dict.fromkeys(series["case"]))):
-                    keep(plot_fixed_vs_tuned(series, variable, objective),
-                         f"fixed-vs-tuned-{objective}-{variable.split('_')[0]}.png")
+                keep(plot_fixed_vs_tuned(series, objective), f"fixed-vs-tuned-{objective}.png")
         if series["sample"].nunique() > 1:
             for (case, objective), _ in series.groupby(["case", "objective"], sort=False):
                 keep(plot_monte_carlo(series, case, objective),

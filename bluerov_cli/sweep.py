@@ -33,10 +33,11 @@ from bluerov_cli.results import (
     metrics_frame,
     timeseries_frame,
 )
-from bluerov_cli.simulate import METRIC_SIGNALS, RECORDED_SIGNALS, Scenario, simulate
+from bluerov_cli.simulate import METRIC_SIGNALS, Scenario, simulate
 
 CHUNK_DIGITS = 6
-TIMESERIES_SIGNALS = tuple(RECORDED_SIGNALS)
+TIMESERIES_SIGNALS = METRIC_SIGNALS
+"""A sweep keeps positions, heading and thrust commands (velocities only in ``bluerov run``)."""
 
 
 @dataclass(frozen=True)

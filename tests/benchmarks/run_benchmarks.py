@@ -89,6 +89,7 @@ def main(argv=None):
     scale = 1.0 / 3.0 if args.quick else 1.0
     rows = []
 
+    engine_ns_per_scenario_step(2, 1.0)  # warm-up: numba's cache load is not a per-step cost
     # 60 s each: long enough that the start-up transient (every scenario saturating at once)
     # does not weigh on the per-step figure.
     for n in (1, 16, 64, 256, 1024, 4096):
