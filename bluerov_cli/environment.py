@@ -159,8 +159,7 @@ class BatchEnvironment:
             self._fill_current(start, b, n)
         if self._noisy.any():
             draws = self._draws(self._noise_rngs, self._noisy, b, 3, n)
-            draws *= self.noise_sigma.T[:, None, :]
-            np.copyto(self._noise, draws.transpose(1, 2, 0))
+            np.multiply(draws.transpose(1, 2, 0), self.noise_sigma, out=self._noise)
         self._block_start = start
 
     @staticmethod
@@ -172,20 +171,22 @@ class BatchEnvironment:
         return draws
 
     def _fill_current(self, start: int, b: int, n: int) -> None:
-        innovations = self._draws(self._current_rngs, self._varying, b, 2, n).transpose(1, 2, 0)
+        draws = self._draws(self._current_rngs, self._varying, b, 2, n)
+        scaled = np.empty((b, 2, n))  # step-major, so that each step's row is contiguous
+        np.multiply(draws.transpose(1, 2, 0), self._innovation_scale, out=scaled)
         deviation = np.empty((b, 2, n))
         if start == 0:
-            np.multiply(self._sigma, innovations[0], out=deviation[0])  # stationary first value
+            # stationary first value: sigma w_0 (scaled holds sigma sqrt(1 - a^2) w_0)
+            np.multiply(self._sigma, draws[:, 0, :].T, out=deviation[0])
         else:
             np.multiply(self._a, self._deviation, out=deviation[0])
-            deviation[0] += self._innovation_scale * innovations[0]
-        scaled = self._innovation_scale * innovations
+            deviation[0] += scaled[0]
         for j in range(1, b):
             np.multiply(deviation[j - 1], self._a, out=deviation[j])
             deviation[j] += scaled[j]
         self._deviation = deviation[-1].copy()
-        deviation += self._mean
-        speed, heading = deviation[:, 0], deviation[:, 1]
+        speed = deviation[:, 0] + self._mean[0]
+        heading = deviation[:, 1] + self._mean[1]
         np.cos(heading, out=self._current_x)
         self._current_x *= speed
         np.sin(heading, out=self._current_y)
