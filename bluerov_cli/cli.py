@@ -28,8 +28,8 @@ from bluerov_cli.errors import (
 app = typer.Typer(
     name="bluerov",
     help="Dynamic-positioning case studies of a BlueROV2 in ocean currents.\n\n"
-         "Example: [bold]bluerov run configs/cases/1-30-0.1-fx-lv1.toml[/bold]",
-    add_completion=False, no_args_is_help=True, rich_markup_mode="rich",
+         "Example: **bluerov run configs/cases/1-30-0.1-fx-lv1.toml**",
+    add_completion=False, no_args_is_help=True, rich_markup_mode="markdown",
     context_settings={"help_option_names": ["-h", "--help"]})
 
 console = Console(stderr=True)
@@ -103,17 +103,17 @@ def run(
     samples: Annotated[int | None, typer.Option(help="Monte Carlo samples.", min=1)] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of the random streams.", min=0)] = None,
     out_dir: Annotated[Path | None, typer.Option("--out", help="Results folder "
-                                                 "\\[default: results/<case>].")] = None,
+                                                 "[default: results/CASE-NAME].")] = None,
     force: FORCE = False,
-    duration: Annotated[float | None, typer.Option(help="Simulated time \\[s].")] = None,
-    dt: Annotated[float | None, typer.Option(help="RK4 step \\[s].")] = None,
+    duration: Annotated[float | None, typer.Option(help="Simulated time [s].")] = None,
+    dt: Annotated[float | None, typer.Option(help="RK4 step [s].")] = None,
     quiet: QUIET = False,
 ):
     """Simulate a case and write metrics, time series and plots.
 
-    Example: [bold]bluerov run configs/cases/1-30-0.1-fx-lv1.toml --samples 20 --seed 7[/bold]
+    Example: **bluerov run configs/cases/1-30-0.1-fx-lv1.toml --samples 20 --seed 7**
 
-    Writes results/<case>/ with manifest.toml, metrics.csv (one row per sample and axis),
+    Writes results/CASE-NAME/ with manifest.toml, metrics.csv (one row per sample and axis),
     timeseries.csv, gains.csv and plots/*.png.
     """
     from bluerov_cli import config, plots, results
@@ -168,7 +168,7 @@ def validate(
 ):
     """Check case, gains and vehicle files without running anything.
 
-    Example: [bold]bluerov validate configs/cases/*.toml configs/gains/*.toml[/bold]
+    Example: **bluerov validate configs/cases/*.toml configs/gains/*.toml**
     """
     from bluerov_cli import config
 
@@ -201,11 +201,12 @@ DEFAULT_CASE = Path(__file__).resolve().parent.parent / "configs" / "cases" / "1
 @app.command()
 def tune(
     case_file: Annotated[Path | None, typer.Argument(
-        help="Case to tune on \\[default: the paper's base case].", show_default=False)] = None,
-    objective: Annotated[str, typer.Option(
-        help="balanced, rapid, or an objective file.")] = "balanced",
+        help="Case to tune on [default: the paper's base case].", show_default=False)] = None,
+    objective: Annotated[str | None, typer.Option(
+        help="balanced, rapid, or an objective file [default: balanced; with --evaluate, "
+             "the objective the gains file names].", show_default=False)] = None,
     linearisation: Annotated[str | None, typer.Option(
-        help="operating-point or still-water \\[default: the case's].")] = None,
+        help="operating-point or still-water [default: the case's].")] = None,
     gains_out: Annotated[Path | None, typer.Option(
         "--out", help="Also write the gains file here.")] = None,
     evaluate: Annotated[Path | None, typer.Option(
@@ -213,20 +214,20 @@ def tune(
     no_verify: Annotated[bool, typer.Option(
         "--no-verify", help="Skip the nonlinear time-domain check.")] = False,
     results_dir: Annotated[Path | None, typer.Option(
-        "--results", help="Results folder \\[default: results/tune-<case>-<objective>].")] = None,
+        "--results", help="Results folder [default: results/tune-CASE-OBJECTIVE].")] = None,
     force: FORCE = False,
     quiet: QUIET = False,
 ):
     """Tune one PID per axis for an objective, then check it on the nonlinear model.
 
-    Example: [bold]bluerov tune configs/cases/1-30-0.1-fx-lv1.toml --objective balanced
-    --out my.toml[/bold]
+    Example: **bluerov tune configs/cases/1-30-0.1-fx-lv1.toml --objective balanced
+    --out my.toml**
 
     Per axis: a grid over bandwidth and phase margin, each point designed exactly
     (crossover and phase margin as asked, max integral gain under Ms <= 2), the best point
     meeting the objective, then the same metrics from a nonlinear run under the case's
     current, with each bound the nonlinear run misses marked.
-    [bold]bluerov tune --evaluate configs/gains/paper-balanced.toml[/bold] gives the same table for
+    **bluerov tune --evaluate configs/gains/paper-balanced.toml** gives the same table for
     given gains.
     """
     import pandas as pd
@@ -241,13 +242,13 @@ def tune(
                               f"must be one of {', '.join(LINEARISATIONS)}; got {linearisation!r}")
         case = config.load_case(case_file or DEFAULT_CASE)
         lin = linearisation or case.linearisation
+        gains = config.load_gains(evaluate) if evaluate is not None else None
+        if objective is None:
+            objective = str((gains.provenance if gains else {}).get("objective", "balanced"))
         objective_path = config.resolve_objective(objective)
         goal, design = config.load_objective(objective_path)
-        if evaluate is not None:
-            gains = config.load_gains(evaluate)
-            label = f"evaluate-{gains.name}-{case.name}"
-        else:
-            label = f"tune-{case.name}-{goal.name}"
+        label = (f"evaluate-{gains.name}-{case.name}" if gains is not None
+                 else f"tune-{case.name}-{goal.name}")
         folder = results.check_destination(results_dir or Path("results") / label, force=force)
         if gains_out is not None and gains_out.exists() and not force:
             raise results.ResultsExistError(f"{gains_out}: exists; use --force to replace it")
@@ -266,8 +267,11 @@ def tune(
         still = (tuning.evaluate_gains(tuning.case_plants(case, "still-water"), gains)
                  if evaluate is not None and lin == "operating-point" else None)
         targets = tuning.achieved_targets(plants, gains) if evaluate is None else None
+        coupling = pd.DataFrame(tuning.coupling_terms(case, lin),
+                                columns=["state", "from", "value"])
         with results.staged_folder(folder) as staging:
             results.atomic_write_csv(staging / "evaluation.csv", frame)
+            results.atomic_write_csv(staging / "coupling.csv", coupling)
             if still is not None:
                 results.atomic_write_csv(staging / "evaluation-still-water.csv", pd.DataFrame(
                     tuning.evaluation_rows(gains, still, None, goal)))
@@ -288,6 +292,11 @@ def tune(
     if not quiet:
         _print_evaluation(frame, still, title=f"{gains.name} on {case.name} ({lin}); "
                           f"objective {goal.name}")
+        if len(coupling):
+            terms = ", ".join(f"d{r.state}/d{r['from']} = {r.value:.3g}"
+                              for _, r in coupling.iterrows())
+            out.print(f"cross-axis terms the per-axis plants leave out (coupling.csv): {terms}",
+                      highlight=False)
         out.print(f"results in [bold]{folder}[/bold]"
                   + (f", gains in [bold]{gains_out}[/bold]" if gains_out else "")
                   + f" ({time.perf_counter() - start:.1f} s)", highlight=False)
@@ -339,7 +348,7 @@ def _print_evaluation(frame, still=None, *, title):
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep file (TOML).", show_default=False)],
     out_dir: Annotated[Path | None, typer.Option(
-        "--out", help="Results folder \\[default: results/<sweep name>].")] = None,
+        "--out", help="Results folder [default: results/SWEEP-NAME].")] = None,
     workers: Annotated[int, typer.Option(help="Local worker processes.", min=1)] = 1,
     scheduler: Annotated[str | None, typer.Option(
         help="Dask scheduler address, e.g. tcp://host:8786.")] = None,
@@ -351,7 +360,7 @@ def sweep(
 ):
     """Run every case × objective × grid point × sample of a sweep, in vectorised chunks.
 
-    Example: [bold]bluerov sweep configs/sweeps/paper.toml --workers 2[/bold]
+    Example: **bluerov sweep configs/sweeps/paper.toml --workers 2**
 
     Writes metrics.csv (one row per scenario × axis), summary.csv (mean, std, p5, p95 over the
     samples), gains.csv, timeseries.csv, manifest.toml and plots/. The numbers do not depend on

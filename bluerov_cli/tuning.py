@@ -937,6 +937,19 @@ def case_plants(case, linearisation: str | None = None) -> dict:
     return axis_plants(case.vehicle, op)
 
 
+def coupling_terms(case, linearisation: str | None = None) -> list:
+    """Cross-axis terms of the full model's Jacobian at the case's operating point.
+
+    ``[(state, from, value), ...]`` for every entry the decoupled per-axis plants leave out
+    (:meth:`bluerov_cli.linearize.NumericalLinearisation.coupling_terms`).
+    """
+    from bluerov_cli.linearize import numerical_linearisation, operating_point
+
+    op = operating_point(case.vehicle, case.current, case.setpoint[2],
+                         linearisation or case.linearisation)
+    return numerical_linearisation(case.vehicle, op).coupling_terms(case.vehicle, op)
+
+
 def evaluate_gains(plants: dict, gains) -> dict:
     """Linear metrics of a gain set on per-axis plants: ``{axis: linear_step_metrics(...)}``."""
     from bluerov_cli.metrics import linear_step_metrics

@@ -207,6 +207,28 @@ timeseries = "all"
         assert result.exit_code == 0, result.output
     for name in ("metrics.csv", "timeseries.csv"):
         assert (tmp_path / "m1024" / name).read_bytes() == (tmp_path / "m1" / name).read_bytes()
+    bands = sorted(p.name for p in (tmp_path / "m1" / "plots").glob("monte-carlo-*.png"))
+    assert bands == ["monte-carlo-1-30-0.1-fx-lv1-case.png", "monte-carlo-1-30-0.1-fx-lv2-case.png",
+                     "monte-carlo-coarse-case.png"]
+
+
+def test_grid_sweep_maps_the_envelope(configs, tmp_path):
+    sweep = configs / "grid.toml"
+    sweep.write_text("""
+name = "grid"
+cases = ["cases/1-30-0.1-fx-lv1.toml"]
+duration_s = 2.0
+timeseries = "none"
+[grid]
+speed_mps = [0.0, 0.5, 1.0]
+heading_deg = [0.0, 90.0]
+""")
+    result = invoke("sweep", sweep, "--out", tmp_path / "g", "--quiet")
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "g" / "plots" / "envelope-case.png").is_file()
+    assert not (tmp_path / "g" / "timeseries.csv").exists()
+    summary = (tmp_path / "g" / "summary.csv").read_text().splitlines()
+    assert len(summary) == 1 + 6 * 3  # grid points x axes
 
 
 def test_shipped_sweeps_validate():

@@ -91,6 +91,9 @@ def test_tune_writes_gains_with_provenance(quick_configs, tmp_path):
         _, pm, _, _, wgc, _ = control.stability_margins(loop)
         assert_allclose(wgc, document[axis]["bandwidth_rad_s"], rtol=1e-3)
         assert abs(pm - document[axis]["phase_margin_deg"]) < 0.1
+    assert "cross-axis terms" in result.output
+    coupling = (tmp_path / "res" / "coupling.csv").read_text()
+    assert "u,psi," in coupling and "v,psi," in coupling
     for name in ("evaluation.csv", "grid.csv", "gains.toml", "manifest.toml", "plots/bode.png",
                  "plots/steps.png", "plots/linear-vs-nonlinear.png"):
         assert (tmp_path / "res" / name).is_file(), name
