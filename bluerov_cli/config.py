@@ -84,6 +84,17 @@ class Table:
         value = self._get(name, default, required)
         if value is None:
             return None
+        value = self.finite(name, value)
+        if positive and value <= 0:
+            raise self.error(name, f"must be positive, got {value:g}")
+        if minimum is not None and value < minimum:
+            raise self.error(name, f"must be at least {minimum:g}, got {value:g}")
+        if maximum is not None and value > maximum:
+            raise self.error(name, f"must be at most {maximum:g}, got {value:g}")
+        return value
+
+    def finite(self, name: str, value) -> float:
+        """``value`` as a finite float, or a ConfigError naming ``name``."""
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(name, f"must be a number, got {type(value).__name__} {value!r}")
         try:
@@ -92,12 +103,6 @@ class Table:
             raise self.error(name, "is too large") from None
         if not math.isfinite(value):
             raise self.error(name, f"must be finite, got {value}")
-        if positive and value <= 0:
-            raise self.error(name, f"must be positive, got {value:g}")
-        if minimum is not None and value < minimum:
-            raise self.error(name, f"must be at least {minimum:g}, got {value:g}")
-        if maximum is not None and value > maximum:
-            raise self.error(name, f"must be at most {maximum:g}, got {value:g}")
         return value
 
     def integer(self, name, default=None, *, required=False, minimum=None, maximum=None) -> int:
@@ -138,11 +143,7 @@ class Table:
             raise self.error(name, f"must be a list of {length} numbers, got {value!r}")
         out = []
         for item in value:
-            if isinstance(item, bool) or not isinstance(item, int | float):
-                raise self.error(name, f"must hold numbers only, got {item!r}")
-            item = float(item)
-            if not math.isfinite(item):
-                raise self.error(name, f"must hold finite numbers, got {item}")
+            item = self.finite(name, item)
             if minimum is not None and item < minimum:
                 raise self.error(name, f"values must be at least {minimum:g}, got {item:g}")
             out.append(item)
@@ -759,14 +760,7 @@ def _grid_value(table: Table, key: str, value):
             raise table.error(key, f"file not found: {value}")
         load_gains(resolved)
         return resolved
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise table.error(key, f"must hold finite numbers, got {value!r}")
-    try:
-        value = float(value)
-    except OverflowError:
-        raise table.error(key, f"value too large: {value}") from None
-    if not math.isfinite(value):
-        raise table.error(key, f"must hold finite numbers, got {value!r}")
+    value = table.finite(key, value)
     limits = {"speed_mps": (0.0, MAX_SPEED_MPS), "cv": (0.0, MAX_CV),
               "heading_deg": (-360.0, 360.0)}
     low, high = limits.get(key, (-math.inf, math.inf))

@@ -36,6 +36,16 @@ def _new_axes(axes, n, *, sharex=True, figsize=None):
     return axes[0].figure, axes
 
 
+def _finish_time_panels(fig, axes, title):
+    """Legend on the first panel, time label on the last, title on top."""
+    axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
 def _spread(ax, t, values, color, label):
     """One line for one sample; the median and the 5-95 % band for several."""
     if values.shape[1] == 1:
@@ -66,12 +76,7 @@ def plot_positions(result, *, axes=None, title=None, label="response", color="C0
         _spread(ax, t, _display(name, result.signal(name)), color, label)
         ax.axhline(_display(name, target), color="k", ls="--", lw=0.9, label="set-point")
         ax.set_ylabel(POSITION_LABELS[name])
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    return fig
+    return _finish_time_panels(fig, axes, title)
 
 
 def plot_track(result, *, ax=None, title=None):
@@ -117,12 +122,7 @@ def plot_thrust(result, *, axes=None, title=None):
             ax.axhline(sign * limit, color="C3", ls="--", lw=0.9,
                        label="limit" if sign == 1 else None)
         ax.set_ylabel(THRUST_LABELS[name])
-    axes[0].legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    return fig
+    return _finish_time_panels(fig, axes, title)
 
 
 def save(fig, path) -> None:
