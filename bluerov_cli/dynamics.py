@@ -50,7 +50,6 @@ TWO_PI = 2.0 * math.pi
 P_INV_INERTIA, P_D_LIN, P_D_QUAD, P_LIMIT = 0, 3, 6, 9
 P_KP, P_KI, P_KD, P_N, P_SETPOINT, P_ANTI_WINDUP = 12, 15, 18, 21, 24, 27
 P_LOWPASS = 30  # one row
-N_PARAMS = 31
 
 # Rows of the packed inputs held over a step (StepInputs.packed).
 I_CURRENT_X, I_CURRENT_Y, I_NOISE = 0, 1, 2  # noise: three rows
@@ -83,32 +82,37 @@ def vector_field(x, u, p, out):
     out[2] = x[5]
 
     # Velocity relative to the water, body frame: nu_r = nu - R(psi)^T v_current.
-    ur = x[3] - (u[0] * c + u[1] * s)
-    vr = x[4] - (u[1] * c - u[0] * s)
+    ur = x[3] - (u[I_CURRENT_X] * c + u[I_CURRENT_Y] * s)
+    vr = x[4] - (u[I_CURRENT_Y] * c - u[I_CURRENT_X] * s)
     rr = x[5]
 
     # Rigid body, eq. (2), with the drag of eq. (3)-(5) and the saturated thrust.
-    tau_u = np.minimum(np.maximum(x[12], -p[9]), p[9])
-    tau_v = np.minimum(np.maximum(x[13], -p[10]), p[10])
-    tau_r = np.minimum(np.maximum(x[14], -p[11]), p[11])
-    out[3] = (tau_u - (p[3] + p[6] * np.abs(ur)) * ur) * p[0]
-    out[4] = (tau_v - (p[4] + p[7] * np.abs(vr)) * vr) * p[1]
-    out[5] = (tau_r - (p[5] + p[8] * np.abs(rr)) * rr) * p[2]
+    lim_u, lim_v, lim_r = p[P_LIMIT], p[P_LIMIT + 1], p[P_LIMIT + 2]
+    tau_u = np.minimum(np.maximum(x[12], -lim_u), lim_u)
+    tau_v = np.minimum(np.maximum(x[13], -lim_v), lim_v)
+    tau_r = np.minimum(np.maximum(x[14], -lim_r), lim_r)
+    out[3] = (tau_u - (p[P_D_LIN] + p[P_D_QUAD] * np.abs(ur)) * ur) * p[P_INV_INERTIA]
+    out[4] = (tau_v - (p[P_D_LIN + 1] + p[P_D_QUAD + 1] * np.abs(vr)) * vr) \
+        * p[P_INV_INERTIA + 1]
+    out[5] = (tau_r - (p[P_D_LIN + 2] + p[P_D_QUAD + 2] * np.abs(rr)) * rr) \
+        * p[P_INV_INERTIA + 2]
 
     # PID on the measured earth-frame error, the heading error wrapped to (-pi, pi].
-    ex = p[24] - (x[0] + u[2])
-    ey = p[25] - (x[1] + u[3])
-    ep = wrap_angle(p[26] - (x[2] + u[4]))
-    out[6], out[9], cmd_x = pid_step(ex, x[6], x[9], p[12], p[15], p[18], p[21], p[9], p[27])
-    out[7], out[10], cmd_y = pid_step(ey, x[7], x[10], p[13], p[16], p[19], p[22], p[10],
-                                      p[28])
-    out[8], out[11], cmd_p = pid_step(ep, x[8], x[11], p[14], p[17], p[20], p[23], p[11],
-                                      p[29])
+    ex = p[P_SETPOINT] - (x[0] + u[I_NOISE])
+    ey = p[P_SETPOINT + 1] - (x[1] + u[I_NOISE + 1])
+    ep = wrap_angle(p[P_SETPOINT + 2] - (x[2] + u[I_NOISE + 2]))
+    out[6], out[9], cmd_x = pid_step(ex, x[6], x[9], p[P_KP], p[P_KI], p[P_KD], p[P_N],
+                                     lim_u, p[P_ANTI_WINDUP])
+    out[7], out[10], cmd_y = pid_step(ey, x[7], x[10], p[P_KP + 1], p[P_KI + 1], p[P_KD + 1],
+                                      p[P_N + 1], lim_v, p[P_ANTI_WINDUP + 1])
+    out[8], out[11], cmd_p = pid_step(ep, x[8], x[11], p[P_KP + 2], p[P_KI + 2], p[P_KD + 2],
+                                      p[P_N + 2], lim_r, p[P_ANTI_WINDUP + 2])
 
     # Propulsion low-pass (Section 4.1) on tau_cmd = R(psi)^T u; the yaw moment passes.
-    out[12] = p[30] * ((cmd_x * c + cmd_y * s) - x[12])
-    out[13] = p[30] * ((cmd_y * c - cmd_x * s) - x[13])
-    out[14] = p[30] * (cmd_p - x[14])
+    w_f = p[P_LOWPASS]
+    out[12] = w_f * ((cmd_x * c + cmd_y * s) - x[12])
+    out[13] = w_f * ((cmd_y * c - cmd_x * s) - x[13])
+    out[14] = w_f * (cmd_p - x[14])
 
 
 def wrap_angle(angle):
@@ -233,11 +237,6 @@ class StepInputs:
         """The inputs of the scenarios ``columns`` only."""
         return StepInputs.from_packed(np.ascontiguousarray(self.packed[:, columns]))
 
-    @classmethod
-    def still(cls, n: int) -> StepInputs:
-        """No current and no noise."""
-        return cls.from_packed(np.zeros((N_INPUTS, n)))
-
 
 class ClosedLoop:
     """The closed-loop vector field of a batch, ``f(t, x, inputs, params)``.
@@ -319,17 +318,3 @@ class ClosedLoop:
 
         return Kinks(values=self.saturation_margin, restrict=self.subset,
                      restrict_inputs=lambda u, columns: u.subset(columns))
-
-
-def equilibrium_thrust(vehicle_params: BatchParameters, relative_velocity) -> np.ndarray:
-    """Thrust that balances the drag at a body-frame relative velocity [N, N, N m].
-
-    Parameters
-    ----------
-    vehicle_params : BatchParameters
-        Uses the damping coefficients.
-    relative_velocity : numpy.ndarray, shape (3, n)
-        ``nu_r`` [m/s, m/s, rad/s].
-    """
-    nu_r = np.asarray(relative_velocity, dtype=float)
-    return (vehicle_params.linear_damping + vehicle_params.quadratic_damping * np.abs(nu_r)) * nu_r

@@ -191,18 +191,3 @@ class BatchEnvironment:
         self._current_x *= speed
         np.sin(heading, out=self._current_y)
         self._current_y *= speed
-
-    def current_series(self, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
-        """Speed [m/s] and direction [rad] held over each of ``n_steps`` steps, shape (n_steps, n).
-
-        Uses fresh streams, so it does not disturb a run in progress.
-        """
-        twin = BatchEnvironment(self.currents, self.noise_sigma, seed=self.seed,
-                                indices=self.indices, dt=self.dt, block_steps=self.block_steps)
-        vx = np.empty((n_steps, len(self.currents)))
-        vy = np.empty_like(vx)
-        for k in range(n_steps):
-            inputs = twin(k)
-            vx[k] = inputs.current_x
-            vy[k] = inputs.current_y
-        return np.hypot(vx, vy), np.arctan2(vy, vx)

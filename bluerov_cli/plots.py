@@ -260,12 +260,7 @@ def plot_linear_vs_nonlinear(closed_loops: dict, result, *, axes=None, title=Non
                 label="nonlinear, with current")
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
         ax.set_ylabel(f"{AXIS_TITLES[axis]} [-]")
-    panels[0].legend(loc="best", fontsize=8)
-    panels[-1].set_xlabel("time [s]")
-    if title:
-        panels[0].set_title(title)
-    fig.tight_layout()
-    return fig
+    return _finish_time_panels(fig, panels, title)
 
 
 def write_tuning_plots(folder, plants: dict, gains, margins: dict, trajectory, *, title):
@@ -409,11 +404,8 @@ def plot_monte_carlo(series, case: str, objective: str, *, axes=None, title=None
         table = frame.pivot_table(index="time_s", columns="sample", values=variable)
         _spread(ax, table.index.to_numpy(), table.to_numpy(), "C0", variable)
         ax.set_ylabel(SERIES[variable])
-    panels[0].legend(fontsize=8, loc="best")
-    panels[-1].set_xlabel("time [s]")
-    panels[0].set_title(title or f"{case}, {objective}: {frame['sample'].nunique()} samples")
-    fig.tight_layout()
-    return fig
+    return _finish_time_panels(
+        fig, panels, title or f"{case}, {objective}: {frame['sample'].nunique()} samples")
 
 
 def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=None, axes=None,

@@ -1,4 +1,3 @@
-import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +26,3 @@ def still_base_scenario(base_case):
     sc = base_case.scenarios()[0]
     return replace(sc, current=CurrentModel(1.0, 30.0, 0.0), noise_sigma=(0.0, 0.0, 0.0))
 
-
-def degrees(x):
-    return math.degrees(x)
