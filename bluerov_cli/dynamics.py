@@ -265,8 +265,9 @@ class ClosedLoop:
 
             self._packed_t = np.ascontiguousarray(self._packed.T)
             self._field, self._step = _kernels.batch_field, _kernels.rk4_step
+            self._steps = _kernels.rk4_steps
         else:
-            self._field = self._step = None
+            self._field = self._step = self._steps = None
 
     def __call__(self, t, state, inputs: StepInputs, out=None):
         """Write ``dx/dt`` for every scenario into ``out`` and return it.
@@ -300,6 +301,42 @@ class ClosedLoop:
         self._step(state, inputs.packed, self._packed_t, float(h), out)
         return out
 
+    @property
+    def compiled(self) -> bool:
+        """True when the steps are taken by the compiled engine."""
+        return self._steps is not None
+
+    def rk4_steps(self, state, input_steps, h, side=None, work=None) -> int:
+        """Several compiled RK4 steps of every column, in place on ``state``.
+
+        Parameters
+        ----------
+        state : numpy.ndarray, shape (15, n)
+            Batch state, advanced in place.
+        input_steps : numpy.ndarray, shape (m, 5, n)
+            Packed inputs held over each of the next ``m`` steps.
+        h : float
+            Step [s].
+        side : numpy.ndarray of bool, shape (3, n), optional
+            ``saturation_margin(state) > 0``: when given, the run stops before the first step
+            in which a thrust crosses its saturation limit (a kink, see :meth:`kinks`).
+        work : numpy.ndarray, shape (15, n), optional
+            Scratch array.
+
+        Returns
+        -------
+        int
+            Steps taken (``m`` unless a kink stopped the run).
+        """
+        if self._steps is None:
+            raise ValueError("rk4_steps needs the compiled engine")
+        if work is None:
+            work = np.empty_like(state)
+        check = side is not None
+        if not check:
+            side = np.zeros((3, state.shape[1]), dtype=bool)
+        return int(self._steps(state, input_steps, self._packed_t, float(h), side, check, work))
+
     def subset(self, columns) -> ClosedLoop:
         """The vector field of the scenarios ``columns`` only."""
         return ClosedLoop(self.params.subset(columns), engine=self.engine)
@@ -317,4 +354,4 @@ class ClosedLoop:
         from bluerov_cli.integrate import Kinks
 
         return Kinks(values=self.saturation_margin, restrict=self.subset,
-                     restrict_inputs=lambda u, columns: u.subset(columns))
+                     restrict_inputs=lambda u, columns: u.subset(columns), detected_by=self)

@@ -83,6 +83,47 @@ class CurrentModel:
         return self.speed_mps * np.array([math.cos(self.heading_rad), math.sin(self.heading_rad)])
 
 
+def current_velocity(deviation, a, innovation, mean, velocity_x, velocity_y):
+    """Earth-frame current velocity over a block of steps from the Gauss-Markov recursion.
+
+    ``deviation[j] = a deviation[j - 1] + innovation[j]`` for ``j >= 1`` (the AR(1) recursion,
+    in place; row 0 holds the first deviation), then ``U_c = mu_U + deviation[j, 0]``,
+    ``beta_c = mu_beta + deviation[j, 1]`` and the velocity ``U_c (cos beta_c, sin beta_c)``.
+    Plain indexing and arithmetic, so that numba can compile it.
+
+    Parameters
+    ----------
+    deviation : numpy.ndarray, shape (b, 2, n)
+        Deviations of speed [m/s] and direction [rad] from their means.
+    a : numpy.ndarray, shape (n,)
+        ``exp(-dt/T_c)`` [-].
+    innovation : numpy.ndarray, shape (b, 2, n)
+        ``sigma sqrt(1 - a^2) w_j`` [m/s, rad].
+    mean : numpy.ndarray, shape (2, n)
+        Mean speed [m/s] and direction [rad].
+    velocity_x, velocity_y : numpy.ndarray, shape (b, n)
+        Output velocity components [m/s].
+    """
+    for j in range(1, deviation.shape[0]):
+        deviation[j] = deviation[j - 1] * a + innovation[j]
+    for j in range(deviation.shape[0]):
+        speed = deviation[j, 0] + mean[0]
+        heading = deviation[j, 1] + mean[1]
+        velocity_x[j] = np.cos(heading) * speed
+        velocity_y[j] = np.sin(heading) * speed
+
+
+def _current_velocity():
+    """:func:`current_velocity`, compiled when the compiled engine is in use."""
+    from bluerov_cli import dynamics
+
+    if dynamics.ENGINE == "numba":
+        from bluerov_cli import _kernels
+
+        return _kernels.current_velocity
+    return current_velocity
+
+
 def scenario_streams(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
     """Current and noise generators of scenario ``index`` of a run seeded with ``seed``."""
     current, noise = np.random.SeedSequence(seed, spawn_key=(index,)).spawn(2)
@@ -153,6 +194,13 @@ class BatchEnvironment:
             self._fill_block(start)
         return self._inputs[step - start]
 
+    def block(self, step: int) -> np.ndarray:
+        """Packed inputs (m, 5, n) of steps ``step`` to the end of its block of draws."""
+        start = step - step % self.block_steps
+        if start != self._block_start:
+            self._fill_block(start)
+        return self._packed[step - start:]
+
     def _fill_block(self, start: int) -> None:
         b, n = self.block_steps, len(self.currents)
         if self._varying.any():
@@ -181,13 +229,6 @@ class BatchEnvironment:
         else:
             np.multiply(self._a, self._deviation, out=deviation[0])
             deviation[0] += scaled[0]
-        for j in range(1, b):
-            np.multiply(deviation[j - 1], self._a, out=deviation[j])
-            deviation[j] += scaled[j]
+        _current_velocity()(deviation, self._a, scaled, self._mean, self._current_x,
+                            self._current_y)
         self._deviation = deviation[-1].copy()
-        speed = deviation[:, 0] + self._mean[0]
-        heading = deviation[:, 1] + self._mean[1]
-        np.cos(heading, out=self._current_x)
-        self._current_x *= speed
-        np.sin(heading, out=self._current_y)
-        self._current_y *= speed

@@ -85,11 +85,15 @@ class Kinks:
         ``restrict(columns)`` gives the vector field of those columns only.
     restrict_inputs : callable
         ``restrict_inputs(u, columns)`` gives the inputs of those columns only.
+    detected_by : object, optional
+        The vector field whose compiled ``rk4_steps`` stops before a step that crosses one of
+        these kinks (it evaluates the same switching functions), if any.
     """
 
     values: Callable
     restrict: Callable
     restrict_inputs: Callable
+    detected_by: object = None
 
 
 SECANT_ITERATIONS = 3
@@ -179,17 +183,32 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
         check_every = recorder.every
     report_every = max(1, n_steps // 100)
     side = None if kinks is None else kinks.values(x, None) > 0
+    runs = _compiled_runs(f, inputs, kinks)
+    boundaries = [every for every in (check_every, report_every) if every]
+    if recorder is not None:
+        boundaries.append(recorder.every)
 
     with np.errstate(invalid="ignore", over="ignore"):
-        for k in range(n_steps):
-            t = t0 + k * dt
-            u = None if inputs is None else inputs(k)
-            stepper.step(f, t, x, u, dt, x_next)
-            if kinks is not None:
-                side = _split_kinked_steps(kinks, t, x, x_next, u, dt, side)
-            x, x_next = x_next, x
+        done = 0
+        while done < n_steps:
+            if runs is not None:
+                # Compiled steps up to the next record, check or report; a step that crosses
+                # a kink is left to the split below.
+                upto = min([n_steps] + [(done // every + 1) * every for every in boundaries])
+                block = inputs.block(done)[:upto - done]
+                done += f.rk4_steps(x, block, dt, side, x_next)
+                stepped = done == upto
+            else:
+                stepped = False
+            if not stepped:
+                t = t0 + done * dt
+                u = None if inputs is None else inputs(done)
+                stepper.step(f, t, x, u, dt, x_next)
+                if kinks is not None:
+                    side = _split_kinked_steps(kinks, t, x, x_next, u, dt, side)
+                x, x_next = x_next, x
+                done += 1
 
-            done = k + 1
             if done % check_every == 0 or done == n_steps:
                 _mark_diverged(x, t0 + done * dt, diverged_at)
             if recorder is not None and done % recorder.every == 0:
@@ -197,6 +216,16 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
             if progress is not None and (done % report_every == 0 or done == n_steps):
                 progress(done)
     return RK4Result(state=x, diverged_at=diverged_at)
+
+
+def _compiled_runs(f, inputs, kinks):
+    """Whether ``f`` takes runs of steps itself: a compiled ``rk4_steps``, inputs that come in
+    blocks, and kinks (if any) that its runs detect."""
+    if not getattr(f, "compiled", False) or not hasattr(inputs, "block"):
+        return None
+    if kinks is not None and kinks.detected_by is not f:
+        return None
+    return True
 
 
 def _split_kinked_steps(kinks, t, x, x_next, u, dt, side_before):

@@ -450,6 +450,33 @@ def _step_time_grids(closed_loop, final, crossover):
             for begin, end, dt in segments]
 
 
+MODAL_RESIDUE_MAX = 1e6
+"""The step response is summed from its modes while ``sum |c_i| <= 1e6 |y_final|``: the
+round-off of the sum, about ``1e-16 sum |c_i|``, then stays far below the 2 % band."""
+
+
+def _modal_step(closed_loop, final):
+    """Poles ``p_i`` and residues ``c_i`` of a stable closed loop's unit step response
+    ``y(t) = y_final + sum_i c_i exp(p_i t)`` (the partial fractions of ``T(s)/s``), or None
+    when the poles are repeated or the sum would be ill-conditioned.
+
+    Summing the modes is exact at any sample time, as is :func:`control.step_response` (which
+    discretises a held input exactly), and much cheaper than discretising the state space on
+    every grid; the latter remains the fallback.
+    """
+    num = np.asarray(closed_loop.num[0][0], dtype=float)
+    den = np.asarray(closed_loop.den[0][0], dtype=float)
+    poles = np.roots(den)
+    if poles.size == 0 or not np.isfinite(final) or final == 0.0:
+        return None
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        residues = np.polyval(num, poles) / (poles * np.polyval(np.polyder(den), poles))
+    if not np.all(np.isfinite(residues)) \
+            or np.sum(np.abs(residues)) > MODAL_RESIDUE_MAX * abs(final):
+        return None
+    return poles, residues
+
+
 def _closed_loop_step_metrics(loop, margins, *, t_final=None, n_points=None):
     """Step metrics of ``T = L/(1 + L)`` given the already computed ``loop_margins(L)``."""
     import control
@@ -476,8 +503,14 @@ def _closed_loop_step_metrics(loop, margins, *, t_final=None, n_points=None):
     # python-control needs equal steps: one response per piece, each exact at its samples
     # (the discretisation of a constant input is exact), joined where the pieces meet.
     t_parts, y_parts = [], []
+    modal = _modal_step(closed_loop, final)
     for begin, grid in grids:
-        y = np.asarray(control.step_response(closed_loop, grid).outputs, dtype=float).reshape(-1)
+        if modal is not None:
+            poles, residues = modal
+            y = final + np.real(np.exp(np.outer(grid, poles)) @ residues)
+        else:
+            y = np.asarray(control.step_response(closed_loop, grid).outputs,
+                           dtype=float).reshape(-1)
         keep = grid > begin if t_parts else np.ones(grid.size, dtype=bool)
         t_parts.append(grid[keep])
         y_parts.append(y[keep])

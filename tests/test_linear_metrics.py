@@ -212,3 +212,34 @@ def test_bad_grid_is_rejected():
         linear_step_metrics(plant, gains, n_points=2)
     with pytest.raises(ValueError):
         linear_step_metrics(plant, gains, t_final=-1.0)
+
+
+@pytest.mark.parametrize("name", list(DESIGNS))
+def test_modal_step_response_equals_control_step_response(name):
+    """The step response summed from its modes (poles and residues of T(s)/s) equals
+    python-control's exact discretisation of the state space at the same samples."""
+    from bluerov_cli.metrics import _as_siso_tf, _modal_step
+
+    plant, gains = DESIGNS[name]
+    closed = control.feedback(_as_siso_tf(gains.transfer_function() * plant), 1)
+    final = float(np.real(closed.dcgain()))
+    modal = _modal_step(closed, final)
+    assert modal is not None
+    poles, residues = modal
+    t = np.linspace(0.0, linear_step_metrics(plant, gains)["t_final_s"], 5001)
+    by_modes = final + np.real(np.exp(np.outer(t, poles)) @ residues)
+    by_control = np.asarray(control.step_response(closed, t).outputs).reshape(-1)
+    assert_allclose(by_modes, by_control, rtol=0, atol=1e-9 * max(1.0, abs(final)))
+
+
+def test_repeated_poles_fall_back_to_the_state_space_response():
+    """(s + 1)^-3 in closed loop with unit feedback has distinct poles; a closed loop with a
+    triple pole has undefined residues and is left to control.step_response."""
+    from bluerov_cli.metrics import _modal_step
+
+    triple = 1 / (s + 1) ** 3
+    assert _modal_step(triple, 1.0) is None
+    loop = 1 / ((s + 1) ** 3 - 1)  # T = L/(1 + L) = 1/(s + 1)^3
+    metrics = linear_step_metrics(loop, PIDGains(1.0, 0.0, 0.0, 100.0))
+    info = control.step_info(triple, T=np.linspace(0.0, metrics["t_final_s"], 40_001))
+    assert_allclose(metrics["rise_time_s"], info["RiseTime"], rtol=0.01)
