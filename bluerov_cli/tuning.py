@@ -825,6 +825,70 @@ def _select(records, indices, rule):
     return indices[int(np.argmin(values))]  # first of equals: grid order decides ties
 
 
+_POINT_KEYS = ("kp", "ki", "kd", "n", "alpha") + _METRIC_KEYS
+"""Gains and linear metrics of one design point, in the column order of the records."""
+
+
+def design_point(plant, bandwidth, phase_margin_deg, *, n_factor=100.0, ms_max=2.0, alpha=None,
+                 single_crossover=True, max_filter_rad_s=None) -> tuple[dict, DesignResult | None]:
+    """:func:`design_pid` at one (bandwidth, phase margin) with the linear metrics of the result.
+
+    The step through which :func:`grid_search` (and the sensitivity study of
+    :mod:`bluerov_cli.analysis`) evaluates each grid point.
+
+    Parameters
+    ----------
+    plant : control.LTI
+        Continuous-time SISO plant.
+    bandwidth : float
+        Gain-crossover frequency [rad/s].
+    phase_margin_deg : float
+        Phase margin [deg].
+    n_factor, ms_max, alpha, single_crossover
+        As for :func:`design_pid`.
+    max_filter_rad_s : float, optional
+        Refuse the point if ``N = n_factor * bandwidth`` reaches this [rad/s].
+
+    Returns
+    -------
+    record : dict
+        ``designed`` (a PID exists), ``reason`` (why not, else ""), ``kp``, ``ki``, ``kd``,
+        ``n``, ``alpha`` and the linear metrics ``rise_time_s`` [s], ``settling_time_s`` [s],
+        ``overshoot_pct`` [%], ``gain_margin_db`` [dB], ``phase_margin_deg`` [deg],
+        ``crossover_rad_s`` [rad/s], ``ms`` [-], ``closed_loop_stable``; NaN without a design.
+    design : DesignResult or None
+    """
+    plant_tf = _validate_plant(plant)
+    bandwidth, phase_margin_deg, n_factor, ms_max, alpha = _validate_design_inputs(
+        bandwidth, phase_margin_deg, n_factor, ms_max, alpha)
+    return _design_point(plant_tf, bandwidth, phase_margin_deg, n_factor, ms_max, alpha,
+                         single_crossover, max_filter_rad_s)
+
+
+def _design_point(plant_tf, bandwidth, pm, n_factor, ms_max, alpha, single_crossover,
+                  max_filter_rad_s):
+    """:func:`design_point` on validated inputs."""
+    if max_filter_rad_s is not None and n_factor * bandwidth >= max_filter_rad_s:
+        reason = (f"N = {n_factor * bandwidth:.4g} rad/s is too fast for the simulation step "
+                  f"(N must stay below {max_filter_rad_s:.4g})")
+        design = None
+    else:
+        try:
+            design, margins = _design(plant_tf, bandwidth, pm, n_factor, ms_max, alpha,
+                                      single_crossover)
+        except InfeasibleDesign as exc:
+            reason, design = str(exc), None
+    if design is None:
+        record = {"designed": False, "reason": reason, **dict.fromkeys(_POINT_KEYS, math.nan)}
+        record["closed_loop_stable"] = False
+        return record, None
+    metrics = _closed_loop_step_metrics(design.gains.transfer_function() * plant_tf, margins)
+    g = design.gains
+    record = {"designed": True, "reason": "", "kp": g.kp, "ki": g.ki, "kd": g.kd, "n": g.n,
+              "alpha": design.alpha, **{key: metrics[key] for key in _METRIC_KEYS}}
+    return record, design
+
+
 def grid_search(plant, objective, *, n_factor=100.0, ms_max=2.0, alpha=None,
                 single_crossover=True, max_filter_rad_s=None) -> GridSearchResult:
     """Design a PID at every (bandwidth, phase margin) of the objective's grid and pick one.
@@ -869,38 +933,20 @@ def grid_search(plant, objective, *, n_factor=100.0, ms_max=2.0, alpha=None,
     _, _, n_factor, ms_max, alpha = _validate_design_inputs(1.0, 1.0, n_factor, ms_max, alpha)
 
     records, designs = [], {}
-    nan_metrics = dict.fromkeys(_METRIC_KEYS, math.nan)
-    nan_metrics["closed_loop_stable"] = False
     for i, bandwidth in enumerate(objective.bandwidths_rad_s):
         for j, pm in enumerate(objective.phase_margins_deg):
             record = {"bandwidth_target_rad_s": float(bandwidth),
                       "phase_margin_target_deg": float(pm),
                       "i_bandwidth": i, "i_phase_margin": j}
-            if max_filter_rad_s is not None and n_factor * bandwidth >= max_filter_rad_s:
-                record.update(designed=False, meets_objective=False,
-                              reason=f"N = {n_factor * bandwidth:.4g} rad/s is too fast for the "
-                              f"simulation step (N must stay below {max_filter_rad_s:.4g})",
-                              kp=math.nan, ki=math.nan, kd=math.nan, n=math.nan,
-                              alpha=math.nan, **nan_metrics)
-                records.append(record)
-                continue
-            try:
-                design, margins = _design(plant_tf, float(bandwidth), float(pm), n_factor,
-                                          ms_max, alpha, single_crossover)
-            except InfeasibleDesign as exc:
-                record.update(designed=False, meets_objective=False, reason=str(exc),
-                              kp=math.nan, ki=math.nan, kd=math.nan, n=math.nan,
-                              alpha=math.nan, **nan_metrics)
-                records.append(record)
-                continue
-            loop = design.gains.transfer_function() * plant_tf
-            metrics = _closed_loop_step_metrics(loop, margins)
-            missed = objective.violations(metrics)
-            g = design.gains
-            record.update(designed=True, meets_objective=not missed, reason="; ".join(missed),
-                          kp=g.kp, ki=g.ki, kd=g.kd, n=g.n, alpha=design.alpha,
-                          **{key: metrics[key] for key in _METRIC_KEYS})
-            designs[len(records)] = design
+            point, design = _design_point(plant_tf, float(bandwidth), float(pm), n_factor, ms_max,
+                                          alpha, single_crossover, max_filter_rad_s)
+            missed = objective.violations(point) if design is not None else []
+            record.update(designed=point["designed"],
+                          meets_objective=design is not None and not missed,
+                          reason=point["reason"] if design is None else "; ".join(missed))
+            record.update({key: point[key] for key in _POINT_KEYS})
+            if design is not None:
+                designs[len(records)] = design
             records.append(record)
 
     meeting = [k for k, r in enumerate(records) if r["meets_objective"]]

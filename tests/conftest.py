@@ -8,7 +8,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 BASE_CASE = ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml"
-SHARED = ROOT.parent / "shared"
+REFERENCE = ROOT / "configs" / "reference"
+"""The paper's values and Figure 13 as data (copied from the study's reference tables)."""
 
 
 @pytest.fixture(scope="session")
