@@ -1,6 +1,12 @@
 """Benchmarks of the engine and the command line; prints a table, writes results/bench/bench.csv.
 
 Run with ``make bench``. Figures, not assertions: the test suite never times anything.
+
+Besides the engine and the CLI, it times the alternatives a Python user would reach for
+(``scipy.integrate.solve_ivp`` LSODA and RK45, python-control's ``input_output_response``) on the
+same model, inputs and machine, in wall seconds per simulated second and as a ratio to the
+engine on one scenario over the same horizon; see ``alternatives.py`` for how they are set up
+and checked against the engine.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -19,7 +26,11 @@ import numpy as np
 import pandas as pd
 
 from bluerov_cli.config import load_case
+from bluerov_cli.environment import CurrentModel
 from bluerov_cli.simulate import simulate
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # run as a script: the sibling module
+import alternatives  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BASE = ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml"
@@ -69,6 +80,85 @@ heading_deg = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0, 140.0, 160.0, 180.0]
     return path
 
 
+def alternative_rows(noisy_s: float, slow_s: float, smooth_s: float) -> list[dict]:
+    """The engine against solve_ivp and python-control on one scenario (``alternatives.py``).
+
+    Each alternative is compared with the engine (and the reference) over its own horizon.
+
+    Parameters
+    ----------
+    noisy_s : float
+        Horizon of the noisy base case (noise lv1, Gauss-Markov current cv 0.1) for
+        ``solve_ivp`` per step [s].
+    slow_s : float
+        Shorter horizon of the same case for the slowest ways: ``solve_ivp`` with the
+        zero-order-hold lookup and ``input_output_response`` [s].
+    smooth_s : float
+        Horizon of the noise-free base case (noise off, constant current) [s].
+    """
+    import control
+    import scipy
+
+    alt = alternatives
+    case = load_case(BASE)
+    tolerances = f"rtol {alt.RTOL:g}, atol {alt.ATOL:g}"
+    print(f"alternatives on one scenario ({tolerances}; inputs held over each "
+          f"{case.dt_s:g} s step; scipy {scipy.__version__}, control {control.__version__}):",
+          flush=True)
+    smooth = alt.one_scenario(
+        case, smooth_s, noise_sigma=(0.0, 0.0, 0.0),
+        current=CurrentModel(case.current.speed_mps, case.current.heading_deg, cv=0.0,
+                             correlation_time_s=case.current.correlation_time_s))
+    plans = [
+        (f"noisy (lv1, cv 0.1), {noisy_s:g} s", alt.one_scenario(case, noisy_s), 1,
+         [lambda p, r: alt.per_step_run(p, "LSODA", repeats=r),
+          lambda p, r: alt.per_step_run(p, "RK45", repeats=r)]),
+        (f"noisy (lv1, cv 0.1), {slow_s:g} s", alt.one_scenario(case, slow_s), 1,
+         [lambda p, r: alt.zoh_run(p, "LSODA", repeats=r),
+          lambda p, r: alt.zoh_run(p, "RK45", repeats=r),
+          lambda p, r: alt.control_run(p, "RK45", repeats=r)]),
+        # Fast (tens of ms): the best of three, as for the engine.
+        (f"noise-free (cv 0), {smooth_s:g} s", smooth, 3,
+         [lambda p, r: alt.per_step_run(p, "LSODA", repeats=r)]),
+    ]
+    rows = []
+    for label, scenario, repeats, runs in plans:
+        problem = alt.build_problem(scenario)
+        reference = alt.reference_run(problem)
+        print(f"  {label}: {reference.name}: {reference.wall_s:.1f} s", flush=True)
+        engine = alt.engine_run(scenario)
+        error = alt.compare(engine, reference)
+        rows += [
+            {"benchmark": "engine, 1 scenario", "case": label,
+             "value": engine.per_simulated_s, "unit": "s/simulated s"},
+            {"benchmark": "engine, 1 scenario", "case": label,
+             "value": error["trajectory_position"], "unit": "m, max |d x|,|d y| vs reference"},
+        ]
+        print(f"  {label}: engine (simulate, RK4 dt {scenario.dt_s:g} s) "
+              f"{engine.per_simulated_s:.2e} s per simulated s\n    {alt.error_line(error)}",
+              flush=True)
+        for run_method in runs:
+            run = run_method(problem, repeats)
+            ratio = run.per_simulated_s / engine.per_simulated_s
+            check, error = alt.compare(run, engine), alt.compare(run, reference)
+            case_text = f"{label}, {tolerances}"
+            rows += [
+                {"benchmark": run.name, "case": case_text, "value": run.per_simulated_s,
+                 "unit": "s/simulated s"},
+                {"benchmark": run.name, "case": case_text, "value": ratio,
+                 "unit": "x engine"},
+                {"benchmark": run.name, "case": case_text, "value": check["worst"],
+                 "unit": "final diff vs engine / check tol (<= 1 agrees)"},
+                {"benchmark": run.name, "case": case_text,
+                 "value": error["trajectory_position"], "unit": "m, max |d x|,|d y| vs reference"},
+            ]
+            evaluations = f", {run.evaluations} evaluations" if run.evaluations else ""
+            print(f"  {label}: {run.name} {run.per_simulated_s:.2e} s per simulated s = "
+                  f"{ratio:.3g} x engine ({run.wall_s:.2f} s{evaluations})\n"
+                  f"    {alt.describe(check)}\n    {alt.error_line(error)}", flush=True)
+    return rows
+
+
 def timed(command) -> tuple[float, float]:
     """Wall time [s] and peak resident memory [MB] of a command (``/usr/bin/time -v``)."""
     wrapper = ["/usr/bin/time", "-v"] if Path("/usr/bin/time").exists() else []
@@ -98,6 +188,11 @@ def main(argv=None):
                      "unit": "ns/scenario-step"})
         print(f"engine {n:>5} scenarios: {ns:10.0f} ns per scenario-step", flush=True)
 
+    # The alternatives are slow on the noisy case: 60 s of it (20 s for the slowest), and
+    # 600 s of the noise-free one.
+    horizons = (20.0, 10.0, 200.0) if args.quick else (60.0, 20.0, 600.0)
+    rows += alternative_rows(*horizons)
+
     wall = cli_wall_time("run", str(BASE))
     rows.append({"benchmark": "bluerov run", "case": "1-30-0.1-fx-lv1, 600 s, 1 sample",
                  "value": wall, "unit": "s"})
@@ -121,14 +216,28 @@ def main(argv=None):
 
         n, seconds = (2000, 60.0) if args.quick else (10000, 60.0)
         sweep_file = throughput_sweep(tmp, n, seconds)
+        chunk_rates = {}
         for workers in (1, 2):
             wall, peak = timed(bluerov + ["sweep", str(sweep_file), "--out",
                                           str(tmp / f"tp{workers}"), "--workers", str(workers),
                                           "--quiet"])
-            rows.append({"benchmark": "sweep throughput", "case": f"{n} x {seconds:g} s, "
-                         f"{workers} worker(s)", "value": n / wall, "unit": "scenarios/s"})
+            # The chunks' share of the wall time (what the workers divide between them); the
+            # rest is start-up, expansion, the summary and the figures, done once.
+            chunks_s = tomllib.loads((tmp / f"tp{workers}" / "manifest.toml").read_text())[
+                "chunks_wall_time_s"]
+            chunk_rates[workers] = n / chunks_s
+            case = f"{n} x {seconds:g} s, {workers} worker(s)"
+            rows += [{"benchmark": "sweep throughput", "case": case, "value": n / wall,
+                      "unit": "scenarios/s, process start to exit"},
+                     {"benchmark": "sweep throughput", "case": case, "value": n / chunks_s,
+                      "unit": "scenarios/s, chunks only"}]
             print(f"sweep of {n} scenarios x {seconds:g} s, {workers} worker(s): "
-                  f"{n / wall:.1f} scenarios/s ({wall:.1f} s, peak {peak:.0f} MB)", flush=True)
+                  f"{n / wall:.1f} scenarios/s ({wall:.1f} s, peak {peak:.0f} MB); chunks alone "
+                  f"{n / chunks_s:.1f} scenarios/s ({chunks_s:.1f} s)", flush=True)
+        scaling = chunk_rates[2] / chunk_rates[1]
+        rows.append({"benchmark": "sweep scaling", "case": f"{n} x {seconds:g} s, chunks only",
+                     "value": scaling, "unit": "x (2 workers / 1 worker)"})
+        print(f"2 workers / 1 worker, chunks only: {scaling:.2f} x", flush=True)
 
         n_memory = 4000 if args.quick else 20000
         sweep_file = throughput_sweep(tmp, n_memory, 60.0)
@@ -148,7 +257,9 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     frame.to_csv(out / "bench.csv", index=False, float_format="%.4g")
     print(f"\nwritten {out / 'bench.csv'}")
-    print(frame[["benchmark", "case", "value", "unit"]].to_string(index=False))
+    # %.4g as in the CSV: the values span 1e-7 (m) to 1e4 (ns), one shared format would not do.
+    print(frame[["benchmark", "case", "value", "unit"]].to_string(
+        index=False, formatters={"value": "{:.4g}".format}))
 
 
 if __name__ == "__main__":
