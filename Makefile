@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: run test bench lint clean
+.PHONY: run paper test bench lint clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,6 +15,17 @@ $(STAMP): pyproject.toml
 ## run: the paper's case study (Table 3 x {balanced, rapid}) into results/paper-study/
 run: $(STAMP)
 	$(BIN)/bluerov sweep configs/sweeps/paper.toml --out results/paper-study --force
+
+## paper: the reproduction report results/paper/REPORT.md (case study, sensitivity study, report)
+# The sweep exits with 1 when a scenario diverges; its results are written all the same and the
+# report names the scenario, so that exit code does not stop the report.
+paper: $(STAMP)
+	$(BIN)/bluerov sweep configs/sweeps/paper.toml --out results/paper-study --force \
+		|| test $$? -eq 1
+	$(BIN)/bluerov sensitivity configs/cases/1-30-0.1-fx-lv1.toml --axis all --time-domain \
+		--out results/paper-sensitivity --force
+	$(BIN)/bluerov report results/paper-study results/paper-sensitivity --out results/paper \
+		--force
 
 ## test: the whole test suite
 test: $(STAMP)

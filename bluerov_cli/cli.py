@@ -83,6 +83,44 @@ def progress_bar(description: str, *, quiet: bool, unit: str = "steps"):
         yield update
 
 
+@contextmanager
+def plot_worker():
+    """A process that imports matplotlib while the simulation runs, then draws.
+
+    The figures of a run cost about as much as the simulation; drawing them in a second process
+    (forked before the simulation starts) uses the second core. Without ``fork`` the figures
+    are drawn in this process. Yields ``submit(function, *args)`` returning a future.
+    """
+    import multiprocessing
+    from concurrent.futures import Future, ProcessPoolExecutor
+
+    if "fork" not in multiprocessing.get_all_start_methods():
+        def inline(function, *args):
+            done = Future()
+            done.set_result(function(*args))
+            return done
+
+        yield inline
+        return
+    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_import_plots)
+    pool.submit(int)  # start the worker now, so that its imports overlap the simulation
+    try:
+        yield pool.submit
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _import_plots():
+    import bluerov_cli.plots  # noqa: F401
+
+
+def _draw_run_plots(folder, result, title):
+    from bluerov_cli import plots
+
+    return plots.write_run_plots(folder, result, title=title)
+
+
 def _version(value: bool):
     if value:
         out.print(f"bluerov {__version__}")
@@ -116,11 +154,11 @@ def run(
     Writes results/CASE-NAME/ with manifest.toml, metrics.csv (one row per sample and axis),
     timeseries.csv, gains.csv and plots/*.png.
     """
-    from bluerov_cli import config, plots, results
+    from bluerov_cli import config, results
     from bluerov_cli.simulate import simulate
 
     start = time.perf_counter()
-    with handled_errors():
+    with handled_errors(), plot_worker() as draw:
         case = config.load_case(case_file)
         case = case.with_overrides(samples=samples, seed=seed, duration_s=duration, dt_s=dt)
         if gains is not None:
@@ -132,9 +170,13 @@ def run(
                           quiet=quiet) as update:
             result = simulate(case.scenarios(gain_set), progress=update)
         with results.staged_folder(destination) as staging:
-            plots.write_run_plots(staging / "plots", result, title=case.name)
-            metrics = results.write_run(staging, result=result, gain_sets={gain_set.name: gain_set},
-                                        config=case.to_dict(), seed=case.seed, started=start)
+            figures = draw(_draw_run_plots, staging / "plots", result, case.name)
+            try:
+                metrics = results.write_run(staging, result=result,
+                                            gain_sets={gain_set.name: gain_set},
+                                            config=case.to_dict(), seed=case.seed, started=start)
+            finally:
+                figures.result()  # the figures are in the folder before it is renamed
     if not quiet:
         _print_metrics(metrics, title=f"{case.name}: median over {case.samples} sample(s)")
         out.print(f"results in [bold]{destination}[/bold] "
@@ -344,6 +386,170 @@ def _print_evaluation(frame, still=None, *, title):
     out.print(steps)
 
 
+SENSITIVITY_BANDWIDTH = "0.2:2:13"
+"""Default bandwidth grid [rad/s], log-spaced: one decade around the paper's 1 rad/s surge
+design, below 2.78/(100 dt) so that every design can run at the case's 0.01 s step."""
+
+SENSITIVITY_PHASE_MARGIN = "30:70:9"
+"""Default phase-margin grid [deg]: Ms <= 2 needs at least 29°; above about 71° no PID gives the
+yaw plant its phase at 2 rad/s."""
+
+
+@app.command()
+def sensitivity(
+    case_file: Annotated[Path | None, typer.Argument(
+        help="Case to study [default: the paper's base case].", show_default=False)] = None,
+    axis: Annotated[str, typer.Option(help="surge, sway, yaw or all.")] = "surge",
+    bandwidth: Annotated[str, typer.Option(
+        help="Bandwidth grid LO:HI:N [rad/s], log-spaced.")] = SENSITIVITY_BANDWIDTH,
+    phase_margin: Annotated[str, typer.Option(
+        help="Phase-margin grid LO:HI:N [deg], linearly spaced.")] = SENSITIVITY_PHASE_MARGIN,
+    alpha: Annotated[str, typer.Option(
+        help="Free parameter Td/Ti of every design: max-integral-gain (under Ms <= 2) or a "
+             "number.")] = "max-integral-gain",
+    time_domain: Annotated[bool, typer.Option(
+        "--time-domain", help="Also run every design on the nonlinear model, in one batch.")
+    ] = False,
+    duration: Annotated[float | None, typer.Option(
+        help="Simulated time of the --time-domain runs [s] [default: the case's].")] = None,
+    linearisation: Annotated[str | None, typer.Option(
+        help="operating-point or still-water [default: the case's].")] = None,
+    out_dir: Annotated[Path | None, typer.Option(
+        "--out", help="Results folder [default: results/sensitivity-CASE-NAME].")] = None,
+    force: FORCE = False,
+    quiet: QUIET = False,
+):
+    """Sensitivity of the design to bandwidth and phase margin (paper Figures 9-13, Table 6).
+
+    Example: **bluerov sensitivity --axis all --bandwidth 0.2:2:13 --phase-margin 30:70:9
+    --time-domain**
+
+    Designs a PID exactly at every grid point of each axis's linearised plant, measures rise
+    time, settling time, overshoot and gain margin of the linear loop (and, with
+    --time-domain, of a nonlinear run under the case's current, the other axes on the case's
+    gains), then fits quadratics between every pair of variables (the determination matrix of
+    Figure 13, beside the paper's) and derives the signs of Table 6. Writes sensitivity.csv,
+    determination-AXIS.csv, determination-comparison-AXIS.csv, table6-AXIS.csv,
+    manifest.toml and plots/.
+    """
+    import math
+
+    import pandas as pd
+
+    from bluerov_cli import analysis, config, plots, results, tuning
+    from bluerov_cli.linearize import LINEARISATIONS
+
+    start = time.perf_counter()
+    with handled_errors():
+        if axis not in (*AXES, "all"):
+            raise ConfigError(None, "--axis", f"must be surge, sway, yaw or all; got {axis!r}")
+        if linearisation is not None and linearisation not in LINEARISATIONS:
+            raise ConfigError(None, "--linearisation",
+                              f"must be one of {', '.join(LINEARISATIONS)}; got {linearisation!r}")
+        alpha_value = _alpha_option(alpha)
+        grids = {}
+        for key, spec, upper, spacing in (("--bandwidth", bandwidth, math.inf, "log"),
+                                          ("--phase-margin", phase_margin, 180.0, "linear")):
+            try:
+                grids[key] = (analysis.parse_grid(spec, lower=0.0, upper=upper), spacing)
+            except ValueError as exc:
+                raise ConfigError(None, key, str(exc)) from None
+        bandwidths, margins = (analysis.grid_values(*grid, spacing=spacing)
+                               for grid, spacing in grids.values())
+        case = config.load_case(case_file or DEFAULT_CASE).with_overrides(duration_s=duration)
+        lin = linearisation or case.linearisation
+        folder = results.check_destination(out_dir or Path("results") / f"sensitivity-{case.name}",
+                                           force=force)
+        names = AXES if axis == "all" else (axis,)
+        plants = tuning.case_plants(case, lin)
+        n_points = bandwidths.size * margins.size
+        parts = []
+        with progress_bar(f"designing {len(names)} × {n_points} points", quiet=quiet,
+                          unit="designs") as update:
+            for k, name in enumerate(names):
+                part = analysis.sensitivity_grid(
+                    plants[name], bandwidths, margins, alpha=alpha_value,
+                    progress=lambda done, _, k=k: update(k * n_points + done,
+                                                         len(names) * n_points))
+                part.insert(0, "axis", name)
+                parts.append(part)
+        frame = pd.concat(parts, ignore_index=True)
+        for name, part in zip(names, parts):
+            if part["designed"].sum() < analysis.MIN_SAMPLES:
+                reasons = part.loc[~part["designed"], "reason"]
+                raise InfeasibleDesign(
+                    f"{name}: only {int(part['designed'].sum())} of {n_points} grid points have a "
+                    f"PID, too few for the fits; e.g. {reasons.iloc[0]}")
+        if time_domain:
+            with progress_bar(f"nonlinear runs of {int(frame['designed'].sum())} designs",
+                              quiet=quiet) as update:
+                frame = frame.join(analysis.time_domain_metrics(case, frame, progress=update))
+        designed = {name: frame[(frame["axis"] == name) & frame["designed"]] for name in names}
+        matrices = {name: analysis.determination_matrix(rows) for name, rows in designed.items()}
+        tables = {name: analysis.table6(rows) for name, rows in designed.items()}
+        paper = analysis.paper_determination_matrix()
+        with results.staged_folder(folder) as staging:
+            results.atomic_write_csv(staging / "sensitivity.csv", frame)
+            for name in names:
+                results.atomic_write_csv(staging / f"determination-{name}.csv",
+                                         matrices[name].reset_index())
+                results.atomic_write_csv(staging / f"determination-comparison-{name}.csv",
+                                         analysis.compare_determination(matrices[name], paper))
+                results.atomic_write_csv(staging / f"table6-{name}.csv", tables[name])
+            plots.write_sensitivity_plots(staging / "plots", frame, matrices, paper=paper,
+                                          title=f"{case.name} ({lin})")
+            results.write_manifest(staging, results.manifest(
+                command="sensitivity", seed=case.seed if time_domain else None,
+                wall_time_s=time.perf_counter() - start,
+                config={"case": case.to_dict(), "axes": list(names), "linearisation": lin,
+                        "bandwidth_rad_s": {"grid": list(grids["--bandwidth"][0]),
+                                            "spacing": "log"},
+                        "phase_margin_deg": {"grid": list(grids["--phase-margin"][0]),
+                                             "spacing": "linear"},
+                        "design": {"n_factor": 100.0, "ms_max": 2.0, "alpha": alpha,
+                                   "single_crossover": True},
+                        "time_domain": time_domain,
+                        "table6_rule": {"r2_min": analysis.R2_MIN,
+                                        "r2_strong": analysis.R2_STRONG,
+                                        "turn_fraction": analysis.TURN_FRACTION}}))
+    if not quiet:
+        _print_table6(tables, {name: int(designed[name].shape[0]) for name in names}, n_points,
+                      title=f"Table 6 on {case.name} ({lin}): ours | paper (surge)")
+        out.print(f"results in [bold]{folder}[/bold] ({time.perf_counter() - start:.1f} s)",
+                  highlight=False)
+
+
+def _alpha_option(value: str):
+    """``--alpha``: None for the max-Ki choice, else a positive number."""
+    if value == "max-integral-gain":
+        return None
+    try:
+        number = float(value)
+    except ValueError:
+        number = float("nan")
+    if not (number > 0 and number < float("inf")):
+        raise ConfigError(None, "--alpha",
+                          f"must be max-integral-gain or a positive number; got {value!r}")
+    return number
+
+
+def _print_table6(tables: dict, designed: dict, n_points: int, *, title):
+    """Table 6 per axis, ours beside the paper's, with the R² behind each symbol."""
+    table = RichTable(title=title, title_justify="left")
+    for label in ("axis", "designed", "performance", "bandwidth", "R²", "phase margin", "R²"):
+        table.add_column(label, justify="left" if label in ("axis", "performance") else "right")
+    for name, frame in tables.items():
+        for k, row in frame.iterrows():
+            table.add_row(name if k == 0 else "",
+                          f"{designed[name]}/{n_points}" if k == 0 else "",
+                          row["performance_variable"],
+                          f"{row['bandwidth']} | {row['paper_bandwidth']}",
+                          _fmt(row["bandwidth_r2"], 2),
+                          f"{row['phase_margin']} | {row['paper_phase_margin']}",
+                          _fmt(row["phase_margin_r2"], 2))
+    out.print(table)
+
+
 @app.command()
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(help="Sweep file (TOML).", show_default=False)],
@@ -385,14 +591,15 @@ def sweep(
         resolver = sweeps.GainsResolver(spec)
         items = sweeps.expand(spec, resolver.gains_for)
 
-        def finish(staging, metrics):
+        def finish(staging, metrics, chunks_wall_time_s):
             sweeps.write_summary(staging, metrics)
             results.atomic_write_csv(staging / "gains.csv", results.gains_frame(resolver.used))
             plots.write_sweep_plots(staging / "plots", staging, metrics)
             results.write_manifest(staging, results.manifest(
                 command="sweep", config=config.read_toml(spec.path), seed=spec.seed,
                 wall_time_s=time.perf_counter() - start,
-                extra={"scenarios": len(items), "cases": [c.name for c in spec.cases]}))
+                extra={"scenarios": len(items), "cases": [c.name for c in spec.cases],
+                       "chunks_wall_time_s": round(chunks_wall_time_s, 3)}))
 
         with progress_bar(f"{spec.name}: {len(items)} scenarios", quiet=quiet,
                           unit="scenarios") as update:
@@ -407,3 +614,42 @@ def sweep(
                   highlight=False)
     if (outcome.metrics["status"] != "ok").any():
         raise fail("some scenarios diverged; see metrics.csv", 1)
+
+
+@app.command()
+def report(
+    results_dirs: Annotated[list[Path], typer.Argument(
+        help="Results folders: a sweep, a sensitivity study, tune or run folders.",
+        show_default=False)],
+    out_dir: Annotated[Path, typer.Option("--out", help="Report folder.")] = Path("results/paper"),
+    configs: Annotated[Path | None, typer.Option(
+        help="Configuration folder [default: the repository's configs/].",
+        show_default=False)] = None,
+    reference: Annotated[Path | None, typer.Option(
+        help="Folder with the paper's values, paper_values.toml [default: the repository's "
+             "configs/reference/].", show_default=False)] = None,
+    force: FORCE = False,
+    quiet: QUIET = False,
+):
+    """Write the paper-reproduction report: REPORT.md and its figures.
+
+    Example: **bluerov report results/paper-study results/paper-sensitivity --out
+    results/paper**
+
+    Follows the paper in order (Tables 2-6, Figures 8-21), each statement of the paper beside
+    what our numbers show, and ends with findings computed from them. Each folder is
+    recognised by the command in its manifest.toml; a section whose input is missing says
+    which command makes it. The same inputs give byte-identical files.
+    """
+    from bluerov_cli import report as reports
+
+    start = time.perf_counter()
+    with handled_errors():
+        built = reports.write_report(results_dirs, out_dir, force=force, configs=configs,
+                                     reference=reference)
+    if not quiet:
+        counts = built.manifest["findings"]
+        out.print(f"report in [bold]{out_dir / 'REPORT.md'}[/bold]: {len(built.sections)} "
+                  f"sections, {len(built.figures)} figures; {counts['agrees']} agree, "
+                  f"{counts['partly agrees']} partly, {counts['disagrees']} disagree with the "
+                  f"paper ({time.perf_counter() - start:.1f} s)", highlight=False)

@@ -36,13 +36,25 @@ def _new_axes(axes, n, *, sharex=True, figsize=None):
     return axes[0].figure, axes
 
 
+def _fixed_margins(fig, *, left=0.9, right=0.25, top=0.45, bottom=0.55, hspace=0.3):
+    """Margins in inches, set directly: ``tight_layout`` would draw the whole figure (long
+    time series) once more just to measure it."""
+    width, height = fig.get_size_inches()
+    fig.subplots_adjust(left=left / width, right=1 - right / width, top=1 - top / height,
+                        bottom=bottom / height, hspace=hspace)
+
+
 def _finish_time_panels(fig, axes, title):
-    """Legend on the first panel, time label on the last, title on top."""
-    axes[0].legend(loc="best", fontsize=8)
+    """Legend on the first panel, time label on the last, title on top.
+
+    The legend goes to the lower right, clear of a step response's transient; finding the
+    "best" place costs a search over every point of every line.
+    """
+    axes[0].legend(loc="lower right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     if title:
         axes[0].set_title(title)
-    fig.tight_layout()
+    _fixed_margins(fig)
     return fig
 
 
@@ -479,4 +491,359 @@ def write_sweep_plots(folder, results_folder, metrics) -> list:
             for (case, objective), _ in series.groupby(["case", "objective"], sort=False):
                 keep(plot_monte_carlo(series, case, objective),
                      f"monte-carlo-{case}-{objective}.png")
+    return written
+
+
+# --- reproduction report ---------------------------------------------------------------------
+
+
+def plot_objectives_series(series, case: str, objectives, *, setpoint=None, zoom_s=20.0,
+                           axes=None, title=None):
+    """x, y and heading of one case, a line per objective (the paper's Figure 8).
+
+    Left column: the whole record; right column: its first ``zoom_s`` seconds, where the
+    objectives differ most.
+
+    Parameters
+    ----------
+    series : pandas.DataFrame
+        A sweep's ``timeseries.csv`` (first sample of each case and objective is drawn).
+    case : str
+    objectives : sequence of str
+        One line each, in colours C0, C1, ...
+    setpoint : tuple of float, optional
+        (x [m], y [m], heading [deg]), drawn dashed.
+    zoom_s : float
+        Length of the zoomed record [s]; None or 0 for a single column.
+    axes : array of matplotlib Axes, shape (3, 2) or (3,), optional
+    """
+    columns = 2 if zoom_s else 1
+    if axes is None:
+        fig, grid = plt.subplots(len(SERIES), columns, figsize=(6.5 * columns, 7.5),
+                                 squeeze=False, sharex="col")
+    else:
+        grid = np.asarray(axes).reshape(len(SERIES), columns)
+        fig = grid[0, 0].figure
+    frame = series[(series["case"] == case) & (series["sample"] == 0)]
+    for row, variable in enumerate(SERIES):
+        for col in range(columns):
+            ax = grid[row, col]
+            for k, objective in enumerate(objectives):
+                rows = frame[frame["objective"] == objective]
+                if col == 1:
+                    rows = rows[rows["time_s"] <= zoom_s]
+                rows = _thin(rows)
+                ax.plot(rows["time_s"], rows[variable], color=f"C{k}", lw=1.1, label=objective)
+            if setpoint is not None:
+                ax.axhline(setpoint[row], color="k", ls="--", lw=0.8,
+                           label="set-point" if row == 0 else None)
+            ax.set_ylabel(SERIES[variable])
+    grid[0, 0].legend(fontsize=8, loc="best")
+    grid[-1, 0].set_xlabel("time [s]")
+    if columns == 2:
+        grid[0, 1].set_title(f"first {zoom_s:g} s", fontsize=10)
+        grid[-1, 1].set_xlabel("time [s]")
+    fig.suptitle(title or f"{case}: " + " vs ".join(objectives))
+    fig.tight_layout()
+    return fig
+
+
+# --- sensitivity study (paper Sections 6.2-6.3, Figures 9-13) -------------------------------
+
+SENSITIVITY_METRICS = {
+    "rise_time": ("rise_time_s", "rise time [s]", False),
+    "settling_time": ("settling_time_s", "settling time [s]", False),
+    "overshoot": ("overshoot_pct", "overshoot [%]", False),
+    "gain_margin": ("gain_margin_db", "gain margin [dB]", True),
+}
+"""``{name: (column, label, higher is better)}`` of the metrics of Figures 9-12."""
+
+
+def _grid_table(frame, column):
+    """``column`` over bandwidth (rows) × phase margin (columns); non-finite values as NaN."""
+    table = frame.pivot_table(index="bandwidth_target_rad_s", columns="phase_margin_target_deg",
+                              values=column, aggfunc="first", dropna=False)
+    values = table.to_numpy(dtype=float)
+    return table.index.to_numpy(dtype=float), table.columns.to_numpy(dtype=float), values
+
+
+def _geometric_edges(values):
+    """Cell edges around log-spaced centres (a lone value gets a factor-2 cell)."""
+    values = np.asarray(values, dtype=float)
+    if values.size == 1:
+        return np.array([values[0] / np.sqrt(2.0), values[0] * np.sqrt(2.0)])
+    inner = np.sqrt(values[1:] * values[:-1])
+    return np.r_[values[0] ** 2 / inner[0], inner, values[-1] ** 2 / inner[-1]]
+
+
+def _linear_edges(values):
+    values = np.asarray(values, dtype=float)
+    if values.size == 1:
+        return np.array([values[0] - 2.5, values[0] + 2.5])
+    inner = 0.5 * (values[1:] + values[:-1])
+    return np.r_[2 * values[0] - inner[0], inner, 2 * values[-1] - inner[-1]]
+
+
+def _plain_log_axis(ax, axis="x"):
+    """Log scale with plain tick labels (0.2, 0.5, 1, 2) instead of powers of ten."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    (ax.set_xscale if axis == "x" else ax.set_yscale)("log")
+    target.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    target.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    target.set_minor_formatter(NullFormatter())
+
+
+def _plain_log_colorbar(bar):
+    """Plain tick labels on a colour bar with a logarithmic norm."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    bar.ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    bar.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    bar.ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def _wants_log(values):
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    return finite.size > 1 and np.all(finite > 0) and finite.max() / finite.min() > 20.0
+
+
+def plot_sensitivity(frame, metric: str, *, axes=None, title=None):
+    """One metric against bandwidth and against phase margin (the paper's Figures 9-12).
+
+    Left: the metric against the bandwidth (log axis), one line per phase margin; right: against
+    the phase margin, one line per bandwidth; line colour codes the other parameter. Solid lines
+    are the linear closed loop; with time-domain columns (``td_<metric>``), dashed lines of the
+    same colour are the nonlinear run under the case's current. Gaps: no PID meets the targets,
+    or the metric is infinite.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        Rows of :func:`bluerov_cli.analysis.sensitivity_grid` for one axis.
+    metric : str
+        ``rise_time``, ``settling_time``, ``overshoot`` or ``gain_margin``.
+    axes : two matplotlib Axes, optional
+    title : str, optional
+    """
+    from matplotlib.colors import ListedColormap, LogNorm, Normalize
+    from matplotlib.lines import Line2D
+
+    column, label, higher = SENSITIVITY_METRICS[metric]
+    if axes is None:
+        fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
+    fig = np.ravel(axes)[0].figure
+    left, right = np.ravel(axes)[:2]
+    bandwidths, margins, values = _grid_table(frame, column)
+    td_column = f"td_{column}"
+    nonlinear = None
+    if td_column in frame and np.isfinite(frame[td_column].to_numpy(dtype=float)).any():
+        nonlinear = _grid_table(frame, td_column)[2]
+    shown = [values] + ([nonlinear] if nonlinear is not None else [])
+    shown = [np.where(np.isfinite(v), v, np.nan) for v in shown]
+
+    pm_norm = Normalize(margins.min(), margins.max() if margins.max() > margins.min()
+                        else margins.min() + 1.0)
+    bw_norm = LogNorm(bandwidths.min(), bandwidths.max() if bandwidths.max() > bandwidths.min()
+                      else bandwidths.min() * 2.0)
+    pm_cmap = plt.get_cmap("viridis")
+    bw_cmap = ListedColormap(plt.get_cmap("plasma")(np.linspace(0.0, 0.85, 256)))
+    for k, data in enumerate(shown):
+        style = {"ls": "-", "lw": 1.5, "marker": "o", "ms": 3} if k == 0 else \
+            {"ls": "--", "lw": 1.1, "marker": "x", "ms": 3}
+        for j, pm in enumerate(margins):
+            left.plot(bandwidths, data[:, j], color=pm_cmap(pm_norm(pm)), **style)
+        for i, bw in enumerate(bandwidths):
+            right.plot(margins, data[i, :], color=bw_cmap(bw_norm(bw)), **style)
+    _plain_log_axis(left, "x")
+    left.set_xlabel("bandwidth (gain crossover) [rad/s]")
+    right.set_xlabel("phase margin [deg]")
+    better = "higher is better" if higher else "lower is better"
+    for ax in (left, right):
+        ax.set_ylabel(f"{label}, {better}")
+        if _wants_log(np.concatenate([v.ravel() for v in shown])):
+            _plain_log_axis(ax, "y")
+    mappable = plt.cm.ScalarMappable(norm=pm_norm, cmap=pm_cmap)
+    fig.colorbar(mappable, ax=left, label="phase margin [deg]", pad=0.01)
+    mappable = plt.cm.ScalarMappable(norm=bw_norm, cmap=bw_cmap)
+    _plain_log_colorbar(fig.colorbar(mappable, ax=right, label="bandwidth [rad/s]", pad=0.01))
+    left.set_title(f"{label.split(' [')[0]} against bandwidth", fontsize=10)
+    right.set_title(f"{label.split(' [')[0]} against phase margin", fontsize=10)
+    handles = [Line2D([], [], color="0.3", ls="-", marker="o", ms=3, label="linear model")]
+    if nonlinear is not None:
+        handles.append(Line2D([], [], color="0.3", ls="--", marker="x", ms=3,
+                              label="nonlinear run, case's current"))
+    undesigned = int((~frame["designed"].astype(bool)).sum())
+    if undesigned:
+        handles.append(Line2D([], [], color="none",
+                              label=f"{undesigned} point(s) without a PID (gaps)"))
+    left.legend(handles=handles, fontsize=8, loc="best")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _text_colour(rgba):
+    r, g, b = rgba[:3]
+    return "k" if 0.299 * r + 0.587 * g + 0.114 * b > 0.55 else "w"
+
+
+def _heatmap(ax, bandwidths, margins, values, *, cmap, norm, annotate=True):
+    """One metric as cells over bandwidth × phase margin.
+
+    NaN (no design) is grey with '–'; ``inf`` takes the colour of the top of the scale (the
+    worst settling time, the best gain margin) and is marked '∞'.
+    """
+    x_edges, y_edges = _geometric_edges(bandwidths), _linear_edges(margins)
+    shown = np.where(np.isposinf(values), norm.vmax, np.where(np.isneginf(values), norm.vmin,
+                                                              values))
+    colours = plt.get_cmap(cmap).with_extremes(bad="0.85")
+    mesh = ax.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(shown.T), cmap=colours,
+                         norm=norm, shading="flat")
+    _plain_log_axis(ax, "x")
+    ax.set_xlim(x_edges[0], x_edges[-1])
+    ax.set_ylim(y_edges[0], y_edges[-1])
+    ax.grid(False)
+    size = 6 if values.size <= 130 else 5
+    if annotate and values.size <= 300:
+        for (i, j), v in np.ndenumerate(values):
+            if np.isnan(v):
+                text, colour = "–", "k"
+            else:
+                text = f"{v:.3g}" if np.isfinite(v) else ("∞" if v > 0 else "−∞")
+                colour = _text_colour(colours(norm(shown[i, j])))
+            ax.text(bandwidths[i], margins[j], text, ha="center", va="center", fontsize=size,
+                    color=colour)
+    ax.set_xlabel("bandwidth [rad/s]")
+    ax.set_ylabel("phase margin [deg]")
+    return mesh
+
+
+def plot_sensitivity_heatmaps(frame, *, axes=None, title=None):
+    """The four metrics of Figures 9-12 as maps over bandwidth × phase margin.
+
+    Colour runs from dark (worse) to yellow (better) for every metric; grey cells have no PID,
+    '∞' marks a loop that never settles or has no phase crossing. With time-domain columns a
+    second row shows the nonlinear run's rise time, settling time and overshoot on the same
+    colour scale as the linear ones above them, and the linear peak sensitivity ``Ms``.
+    """
+    from matplotlib.colors import LogNorm, Normalize
+
+    has_td = any(f"td_{c}" in frame and np.isfinite(frame[f"td_{c}"].to_numpy(dtype=float)).any()
+                 for c in ("rise_time_s", "settling_time_s", "overshoot_pct"))
+    rows = 2
+    cols = 4 if has_td else 2
+    if axes is None:
+        fig, grid = plt.subplots(rows, cols, figsize=(5.4 * cols, 4.3 * rows), squeeze=False)
+    else:
+        grid = np.asarray(axes).reshape(rows, cols)
+        fig = grid[0, 0].figure
+    panels = list(grid.ravel())
+    linear = list(SENSITIVITY_METRICS.values())
+    jobs = [(column, label, higher, column) for column, label, higher in linear]
+    if has_td:
+        jobs += [(f"td_{column}", f"nonlinear {label}", higher, column)
+                 for column, label, higher in linear[:3]]
+        jobs.append(("ms", "peak sensitivity Ms (linear) [-]", False, "ms"))
+    for ax, (column, label, higher, scale_of) in zip(panels, jobs):
+        bandwidths, margins, values = _grid_table(frame, column)
+        pool = [frame[scale_of].to_numpy(dtype=float)]
+        if f"td_{scale_of}" in frame:
+            pool.append(frame[f"td_{scale_of}"].to_numpy(dtype=float))
+        pool = np.concatenate(pool)
+        pool = pool[np.isfinite(pool)]
+        if pool.size == 0:
+            pool = np.array([0.0, 1.0])
+        lo, hi = float(pool.min()), float(pool.max())
+        if scale_of == "ms":
+            lo = min(lo, 1.0)  # Ms >= 1 for these loops; a tiny range would show only rounding
+        if hi - lo <= 1e-6 * max(abs(hi), 1.0):
+            hi = lo + max(abs(lo), 1.0) * 0.01
+        norm = LogNorm(lo, hi) if _wants_log(pool) else Normalize(lo, hi)
+        mesh = _heatmap(ax, bandwidths, margins, values,
+                        cmap="viridis" if higher else "viridis_r", norm=norm)
+        bar = fig.colorbar(mesh, ax=ax, pad=0.01)
+        if isinstance(norm, LogNorm):
+            _plain_log_colorbar(bar)
+        ax.set_title(f"{label}\n({'higher' if higher else 'lower'} is better, yellow)",
+                     fontsize=9)
+    fig.suptitle(title or "sensitivity to bandwidth and phase margin")
+    fig.tight_layout()
+    return fig
+
+
+def plot_determination(matrix, paper=None, *, axes=None, title=None):
+    """Annotated determination matrix (the paper's Figure 13), beside the paper's if given.
+
+    Row = predictor, column = response: the entry is ``R²`` of the quadratic fit of the column
+    variable on the row variable. With ``paper``, three panels: ours, the paper's and ours minus
+    the paper's (red: ours higher).
+    """
+    from matplotlib.colors import Normalize
+
+    panels_data = [("ours", matrix, "Blues", Normalize(0.0, 1.0))]
+    if paper is not None:
+        paper = paper.reindex(index=matrix.index, columns=matrix.columns)
+        panels_data.append(("paper (Figure 13)", paper, "Blues", Normalize(0.0, 1.0)))
+        panels_data.append(("ours − paper", matrix - paper, "RdBu_r", Normalize(-1.0, 1.0)))
+    n = len(panels_data)
+    if axes is None:
+        fig, panels = plt.subplots(1, n, figsize=(6.6 * n, 6.4), squeeze=False)
+        panels = panels[0]
+    else:
+        panels = np.ravel(axes)
+        fig = panels[0].figure
+    labels = list(matrix.columns)
+    for ax, (name, data, cmap, norm) in zip(panels, panels_data):
+        values = data.to_numpy(dtype=float)
+        colours = plt.get_cmap(cmap).with_extremes(bad="0.85")
+        image = ax.imshow(np.ma.masked_invalid(values), cmap=colours, norm=norm)
+        for (i, j), v in np.ndenumerate(values):
+            text = f"{v:.2f}" if np.isfinite(v) else "–"
+            colour = _text_colour(colours(norm(v))) if np.isfinite(v) else "k"
+            ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour,
+                    fontweight="bold" if i != j and np.isfinite(v) and abs(v) >= 0.5 else None)
+        ax.set_xticks(np.arange(len(labels)), labels, rotation=40, ha="right", fontsize=8)
+        ax.set_yticks(np.arange(len(data.index)), list(data.index), fontsize=8)
+        ax.set_xlabel("response (fitted)")
+        ax.set_ylabel("predictor")
+        ax.grid(False)
+        ax.set_title(name, fontsize=10)
+        fig.colorbar(image, ax=ax, fraction=0.046, pad=0.03,
+                     label="R²" if cmap == "Blues" else "difference of R²")
+    fig.suptitle(title or "determination matrix: R² of quadratic fits, row → column")
+    fig.tight_layout()
+    return fig
+
+
+def write_sensitivity_plots(folder, frame, matrices: dict, *, paper=None, title="") -> list:
+    """The figures of ``bluerov sensitivity`` into ``folder``; returns the paths written.
+
+    Per axis: ``sensitivity-<axis>-<metric>.png`` (metric rise_time, settling_time, overshoot,
+    gain_margin), ``heatmap-<axis>.png`` and ``determination-<axis>.png``.
+    """
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for axis, rows in frame.groupby("axis", sort=False):
+        where = f"{title}, {axis}" if title else axis
+        for metric, (_, label, _) in SENSITIVITY_METRICS.items():
+            path = folder / f"sensitivity-{axis}-{metric}.png"
+            save(plot_sensitivity(rows, metric, title=f"{where}: {label.split(' [')[0]}"), path)
+            written.append(path)
+        path = folder / f"heatmap-{axis}.png"
+        save(plot_sensitivity_heatmaps(rows, title=f"{where}: metrics over the design grid"),
+             path)
+        written.append(path)
+        path = folder / f"determination-{axis}.png"
+        save(plot_determination(matrices[axis], paper,
+                                title=f"{where}: determination matrix, R² of quadratic fits "
+                                      f"(row predicts column); the paper's is for surge"),
+             path)
+        written.append(path)
     return written

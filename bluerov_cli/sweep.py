@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bluerov_cli import AXES
 from bluerov_cli.config import Case, Sweep, dump_toml, load_gains
 from bluerov_cli.environment import NOISE_LEVELS, CurrentModel
 from bluerov_cli.errors import ConfigError, SimulationError
@@ -149,7 +150,8 @@ def run_chunk(items) -> tuple[str, str | None]:
     for position, item in enumerate(items):
         sc = item.scenario
         groups.setdefault((sc.duration_s, sc.dt_s, sc.record_interval_s), []).append(position)
-    metric_parts, series_parts = [None] * len(items), []
+    frames, series_parts = [], []
+    source_row = np.empty(len(AXES) * len(items), dtype=int)  # metrics row -> row of `frames`
     keep_any = any(item.keep_timeseries for item in items)
     linear_cache: dict = {}
     for positions in groups.values():
@@ -158,14 +160,18 @@ def run_chunk(items) -> tuple[str, str | None]:
         result = simulate([item.scenario for item in group], signals=signals)
         frame = metrics_frame(result, labels=[item.labels for item in group],
                               axis_labels=[linear_columns(item, linear_cache) for item in group])
-        for k, p in enumerate(positions):
-            metric_parts[p] = frame.iloc[3 * k:3 * k + 3]
+        offset = sum(len(f) for f in frames)
+        for k, p in enumerate(positions):  # one row per axis, axes in order
+            for a in range(len(AXES)):
+                source_row[len(AXES) * p + a] = offset + len(AXES) * k + a
+        frames.append(frame)
         for k, item in enumerate(group):
             if item.keep_timeseries:
                 series = timeseries_frame(result, [k])
                 series.insert(1, "objective", item.labels["objective"])
                 series_parts.append((item.scenario.index, series))
-    metrics_text = _csv(pd.concat(metric_parts, ignore_index=True))
+    metrics = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
+    metrics_text = _csv(metrics.iloc[source_row])
     series_parts.sort(key=lambda part: part[0])  # scenario order, whatever the grouping
     series_text = (_csv(pd.concat([s for _, s in series_parts], ignore_index=True))
                    if series_parts else None)
@@ -185,6 +191,7 @@ class SweepOutcome:
     n_chunks: int
     resumed_chunks: int
     wall_time_s: float
+    chunks_wall_time_s: float
     metrics: pd.DataFrame
 
 
@@ -212,7 +219,9 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
     progress : callable, optional
         ``progress(scenarios_done, n_scenarios)``.
     finish : callable, optional
-        ``finish(staging_folder, metrics_frame)`` writes the remaining files.
+        ``finish(staging_folder, metrics_frame, chunks_wall_time_s)`` writes the remaining
+        files; the last argument is the wall time of the chunks [s], from the first submitted
+        to the last stored (the part that workers share).
     """
     if batch_size < 1:
         raise ConfigError(None, "batch-size", f"must be at least 1, got {batch_size}")
@@ -257,6 +266,7 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
             progress(done_scenarios, len(items))
 
     payloads = {i: [items[k] for k in range(*ranges[i])] for i in todo}
+    chunks_start = time.perf_counter()
     if scheduler:
         _run_dask(scheduler, payloads, store)
     elif workers > 1 and len(todo) > 1:
@@ -264,6 +274,7 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
     else:
         for i in todo:
             store(i, run_chunk(payloads[i]))
+    chunks_wall_time_s = time.perf_counter() - chunks_start
 
     metrics_text = _join([chunk_name(i, "metrics") for i in range(len(ranges))])
     atomic_write_text(staging / "metrics.csv", metrics_text)
@@ -275,14 +286,14 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
 
     metrics = pd.read_csv(StringIO(metrics_text))
     if finish is not None:
-        finish(staging, metrics)
+        finish(staging, metrics, chunks_wall_time_s)
     shutil.rmtree(chunks_dir)
     state_path.unlink()
     if folder.exists():
         shutil.rmtree(folder)
     os.replace(staging, folder)
     return SweepOutcome(folder, len(items), len(ranges), resumed, time.perf_counter() - start,
-                        metrics)
+                        chunks_wall_time_s, metrics)
 
 
 def _join(paths) -> str:
