@@ -177,6 +177,7 @@ class BatchEnvironment:
 
         b = self.block_steps
         self._block_start = None
+        self._buffers = {}
         self._packed = np.zeros((b, N_INPUTS, n))  # per step: current x, y and noise rows
         self._current_x = self._packed[:, I_CURRENT_X]
         self._current_y = self._packed[:, I_CURRENT_Y]
@@ -210,19 +211,26 @@ class BatchEnvironment:
             np.multiply(draws.transpose(1, 2, 0), self.noise_sigma, out=self._noise)
         self._block_start = start
 
-    @staticmethod
-    def _draws(rngs, columns, b, width, n):
-        """Standard normals of shape (n, b, width), scenario by scenario from its own stream."""
-        draws = np.zeros((n, b, width))
+    def _buffer(self, name, shape):
+        """A work array kept from block to block (zeros at first): fresh large arrays would
+        cost their page faults again at every block."""
+        if name not in self._buffers:
+            self._buffers[name] = np.zeros(shape)
+        return self._buffers[name]
+
+    def _draws(self, rngs, columns, b, width, n):
+        """Standard normals of shape (n, b, width), scenario by scenario from its own stream;
+        the other columns stay zero."""
+        draws = self._buffer(f"draws{width}", (n, b, width))
         for column in np.flatnonzero(columns):
             rngs[column].standard_normal(out=draws[column])
         return draws
 
     def _fill_current(self, start: int, b: int, n: int) -> None:
         draws = self._draws(self._current_rngs, self._varying, b, 2, n)
-        scaled = np.empty((b, 2, n))  # step-major, so that each step's row is contiguous
+        scaled = self._buffer("scaled", (b, 2, n))  # step-major: each step's row contiguous
         np.multiply(draws.transpose(1, 2, 0), self._innovation_scale, out=scaled)
-        deviation = np.empty((b, 2, n))
+        deviation = self._buffer("deviation", (b, 2, n))
         if start == 0:
             # stationary first value: sigma w_0 (scaled holds sigma sqrt(1 - a^2) w_0)
             np.multiply(self._sigma, draws[:, 0, :].T, out=deviation[0])

@@ -37,11 +37,16 @@ BASE = ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml"
 
 
 def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float) -> float:
-    """Engine cost with noise (lv1) and the Gauss-Markov current (cv 0.1) on."""
+    """Engine cost with noise (lv1) and the Gauss-Markov current (cv 0.1) on, steady state.
+
+    A first run of the same batch for a few seconds (the saturated start-up included) loads the
+    compiled kernels that batch needs, numba's once-per-process cost, before the timed run.
+    """
     case = load_case(BASE)
     template = case.scenarios()[0]
     scenarios = [replace(template, duration_s=simulated_s, index=k, sample=k)
                  for k in range(n_scenarios)]
+    simulate([replace(sc, duration_s=min(simulated_s, 2.0)) for sc in scenarios], signals=())
     start = time.perf_counter()
     simulate(scenarios, signals=())
     elapsed = time.perf_counter() - start
@@ -179,7 +184,6 @@ def main(argv=None):
     scale = 1.0 / 3.0 if args.quick else 1.0
     rows = []
 
-    engine_ns_per_scenario_step(2, 1.0)  # warm-up: numba's cache load is not a per-step cost
     # 60 s each: long enough that the start-up transient (every scenario saturating at once)
     # does not weigh on the per-step figure.
     for n in (1, 16, 64, 256, 1024, 4096):
