@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sys
 import time
+from concurrent.futures import wait
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated
@@ -111,6 +112,16 @@ def plot_worker():
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _figures_done(figures):
+    """Wait for the figures; a drawing process that died is one line, not a traceback."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    try:
+        return figures.result()
+    except BrokenProcessPool as exc:
+        raise SimulationError(f"the process drawing the figures stopped: {exc}") from None
+
+
 def _import_plots():
     import bluerov_cli.plots  # noqa: F401
 
@@ -158,7 +169,7 @@ def run(
     from bluerov_cli.simulate import simulate
 
     start = time.perf_counter()
-    with handled_errors(), plot_worker() as draw:
+    with handled_errors():
         case = config.load_case(case_file)
         case = case.with_overrides(samples=samples, seed=seed, duration_s=duration, dt_s=dt)
         if gains is not None:
@@ -166,17 +177,21 @@ def run(
         destination = results.check_destination(out_dir or Path("results") / case.name,
                                                  force=force)
         gain_set = case.run_gains()
-        with progress_bar(f"{case.name} ({case.samples} sample{'s' * (case.samples > 1)})",
-                          quiet=quiet) as update:
-            result = simulate(case.scenarios(gain_set), progress=update)
-        with results.staged_folder(destination) as staging:
-            figures = draw(_draw_run_plots, staging / "plots", result, case.name)
-            try:
-                metrics = results.write_run(staging, result=result,
-                                            gain_sets={gain_set.name: gain_set},
-                                            config=case.to_dict(), seed=case.seed, started=start)
-            finally:
-                figures.result()  # the figures are in the folder before it is renamed
+        with plot_worker() as draw:
+            with progress_bar(f"{case.name} ({case.samples} sample{'s' * (case.samples > 1)})",
+                              quiet=quiet) as update:
+                result = simulate(case.scenarios(gain_set), progress=update)
+            with results.staged_folder(destination) as staging:
+                figures = draw(_draw_run_plots, staging / "plots", result, case.name)
+                try:
+                    metrics = results.write_run(staging, result=result,
+                                                gain_sets={gain_set.name: gain_set},
+                                                config=case.to_dict(), seed=case.seed,
+                                                started=start)
+                except BaseException:
+                    wait([figures])  # done with the folder before it is removed; first error wins
+                    raise
+                _figures_done(figures)  # the figures are in the folder before it is renamed
     if not quiet:
         _print_metrics(metrics, title=f"{case.name}: median over {case.samples} sample(s)")
         out.print(f"results in [bold]{destination}[/bold] "

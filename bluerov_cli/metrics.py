@@ -450,15 +450,20 @@ def _step_time_grids(closed_loop, final, crossover):
             for begin, end, dt in segments]
 
 
-MODAL_RESIDUE_MAX = 1e6
-"""The step response is summed from its modes while ``sum |c_i| <= 1e6 |y_final|``: the
-round-off of the sum, about ``1e-16 sum |c_i|``, then stays far below the 2 % band."""
+MODAL_RESIDUE_MAX = 1e3
+"""The step response is summed from its modes only while ``sum |c_i| <= 1e3 |y_final|``:
+large residues of opposite sign come from nearly repeated poles, whose roots (and so the sum)
+lose accuracy much faster than the residues grow."""
+
+MODAL_CHECK_TOL = 1e-9
+"""... and while the sum reproduces ``y(0) = T(inf)`` to ``1e-9 (|y_final| + sum |c_i|)``."""
 
 
 def _modal_step(closed_loop, final):
     """Poles ``p_i`` and residues ``c_i`` of a stable closed loop's unit step response
-    ``y(t) = y_final + sum_i c_i exp(p_i t)`` (the partial fractions of ``T(s)/s``), or None
-    when the poles are repeated or the sum would be ill-conditioned.
+    ``y(t) = y_final + sum_i c_i exp(p_i t)`` (the partial fractions of ``T(s)/s``, also for a
+    biproper ``T``), or None when the poles are (nearly) repeated and the sum would be
+    inaccurate.
 
     Summing the modes is exact at any sample time, as is :func:`control.step_response` (which
     discretises a held input exactly), and much cheaper than discretising the state space on
@@ -471,8 +476,11 @@ def _modal_step(closed_loop, final):
         return None
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         residues = np.polyval(num, poles) / (poles * np.polyval(np.polyder(den), poles))
-    if not np.all(np.isfinite(residues)) \
-            or np.sum(np.abs(residues)) > MODAL_RESIDUE_MAX * abs(final):
+    size = np.sum(np.abs(residues))
+    if not (np.isfinite(size) and size <= MODAL_RESIDUE_MAX * abs(final)):
+        return None
+    initial = num[0] / den[0] if num.size == den.size else 0.0  # y(0+) = T(inf)
+    if abs(final + np.sum(residues).real - initial) > MODAL_CHECK_TOL * (abs(final) + size):
         return None
     return poles, residues
 

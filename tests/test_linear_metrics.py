@@ -243,3 +243,13 @@ def test_repeated_poles_fall_back_to_the_state_space_response():
     metrics = linear_step_metrics(loop, PIDGains(1.0, 0.0, 0.0, 100.0))
     info = control.step_info(triple, T=np.linspace(0.0, metrics["t_final_s"], 40_001))
     assert_allclose(metrics["rise_time_s"], info["RiseTime"], rtol=0.01)
+
+
+def test_nearly_repeated_poles_fall_back_to_the_state_space_response():
+    """Poles -1 and -1.0001 (plus -3 and -0.05): residues of order 1e4 of opposite sign, whose
+    sum loses digits; the modes are not summed and python-control's response is used."""
+    from bluerov_cli.metrics import _modal_step
+
+    closed = 0.15 / ((s + 1) * (s + 1.0001) * (s + 3) * (s + 0.05))
+    final = float(np.real(closed.dcgain()))
+    assert _modal_step(closed, final) is None
