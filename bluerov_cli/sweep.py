@@ -266,6 +266,8 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
             progress(done_scenarios, len(items))
 
     payloads = {i: [items[k] for k in range(*ranges[i])] for i in todo}
+    if todo and not scheduler:
+        _warm_up(items[ranges[todo[0]][0]])
     chunks_start = time.perf_counter()
     if scheduler:
         _run_dask(scheduler, payloads, store)
@@ -294,6 +296,15 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
     os.replace(staging, folder)
     return SweepOutcome(folder, len(items), len(ranges), resumed, time.perf_counter() - start,
                         chunks_wall_time_s, metrics)
+
+
+def _warm_up(item: SweepItem) -> None:
+    """Import and load, once in this process, what every chunk needs: the compiled kernels
+    (a short run of one scenario through its saturated start) and python-control (the linear
+    metrics). Local workers are forked from this process and start with them loaded."""
+    short = replace(item.scenario, duration_s=min(item.scenario.duration_s, 2.0))
+    simulate([short], signals=())
+    linear_columns(item, {})
 
 
 def _join(paths) -> str:
