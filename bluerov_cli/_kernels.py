@@ -11,7 +11,7 @@ from numba import njit
 from numba.extending import register_jitable
 
 from bluerov_cli import dynamics, environment, pid
-from bluerov_cli.dynamics import N_INPUTS, N_STATES, P_LIMIT, TAU_F
+from bluerov_cli.dynamics import N_INPUTS, N_STATES, TAU_F
 
 register_jitable(pid.pid_step)
 register_jitable(dynamics.wrap_angle)
@@ -75,14 +75,14 @@ def rk4_step(x, u, p_t, h, out):
 
 
 @njit(cache=True)
-def rk4_steps(x, u_steps, p_t, h, side, check_side, work):
+def rk4_steps(x, u_steps, p_t, h, side, check_side, limits, work):
     """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x``.
 
     Step ``j`` holds the inputs ``u_steps[j]`` (5, n). With ``check_side``, the run stops
-    before the first step in which any column's thrust crosses its saturation limit (``side``
-    (3, n): ``|tau_f| - limit > 0`` before the run, the switching functions of
-    :meth:`bluerov_cli.dynamics.ClosedLoop.saturation_margin`), so that the caller can take that
-    step split at the kink. ``work`` is a scratch array like ``x``.
+    before the first step in which any column's thrust crosses its saturation limit ``limits``
+    (3, n): ``side`` (3, n) holds ``|tau_f| - limit > 0`` before the run, the switching
+    functions of :meth:`bluerov_cli.dynamics.ClosedLoop.saturation_margin`, so that the caller
+    can take that step split at the kink. ``work`` is a scratch array like ``x``.
 
     Returns
     -------
@@ -96,16 +96,16 @@ def rk4_steps(x, u_steps, p_t, h, side, check_side, work):
     taken = 0
     for j in range(u_steps.shape[0]):
         u = u_steps[j]
-        crossed = False
         for k in range(x.shape[1]):
-            p = p_t[k]
-            _step_column(current, u, k, p, h, following, xl, ul, stage, k1, k2, k3, k4)
-            if check_side:
-                for i in range(3):
-                    if (abs(following[TAU_F0 + i, k]) - p[P_LIMIT + i] > 0.0) != side[i, k]:
-                        crossed = True
-        if crossed:
-            break
+            _step_column(current, u, k, p_t[k], h, following, xl, ul, stage, k1, k2, k3, k4)
+        if check_side:  # row by row, in a loop the compiler vectorises
+            changed = 0
+            for i in range(3):
+                thrust, limit, before = following[TAU_F0 + i], limits[i], side[i]
+                for k in range(x.shape[1]):
+                    changed += (abs(thrust[k]) - limit[k] > 0.0) != before[k]
+            if changed:
+                break
         current, following = following, current
         taken += 1
     if taken % 2 == 1:  # the state is in the scratch array

@@ -264,6 +264,7 @@ class ClosedLoop:
             from bluerov_cli import _kernels
 
             self._packed_t = np.ascontiguousarray(self._packed.T)
+            self._limits = np.ascontiguousarray(params.thrust_limits, dtype=float)
             self._field, self._step = _kernels.batch_field, _kernels.rk4_step
             self._steps = _kernels.rk4_steps
         else:
@@ -335,7 +336,8 @@ class ClosedLoop:
         check = side is not None
         if not check:
             side = np.zeros((3, state.shape[1]), dtype=bool)
-        return int(self._steps(state, input_steps, self._packed_t, float(h), side, check, work))
+        return int(self._steps(state, input_steps, self._packed_t, float(h), side, check,
+                               self._limits, work))
 
     def subset(self, columns) -> ClosedLoop:
         """The vector field of the scenarios ``columns`` only."""
