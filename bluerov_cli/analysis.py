@@ -472,7 +472,11 @@ def trend_symbol(x, y, *, higher_is_better: bool, r2_min: float = R2_MIN,
     with "goodness" ``g = f`` if higher is better (gain margin) and ``g = -f`` otherwise (rise
     time, settling time, overshoot), over the range ``[lo, hi]`` of the finite ``x``:
 
-    1. ``'0'`` (no clear trend) if ``R² < r2_min`` or undefined.
+    0. ``'n/a'`` (no trend can be judged) if fewer than :data:`MIN_SAMPLES` pairs are finite
+       or the finite ``x`` take a single value: such a trend is undefined, not absent, and
+       must not be read as the paper's ``'0'``.
+    1. ``'0'`` (no clear trend) if ``R² < r2_min``, or if ``y`` is constant (``R²`` is then
+       0/0: the parameter has no effect on it).
     2. Turning trend: if the vertex ``v`` of ``f`` lies strictly inside ``(lo, hi)`` and the
        smaller of the two changes ``g(v) - g(lo)`` and ``g(hi) - g(v)`` is at least
        ``turn_fraction`` of their total ``|g(v) - g(lo)| + |g(hi) - g(v)|``, and the data
@@ -500,18 +504,22 @@ def trend_symbol(x, y, *, higher_is_better: bool, r2_min: float = R2_MIN,
     Returns
     -------
     symbol : str
+        One of ``'++'``, ``'+'``, ``'-'``, ``'--'``, ``'+-'``, ``'-+'``, ``'0'`` or ``'n/a'``.
     evidence : dict
         ``r2``, ``vertex`` (NaN if outside the range), the fitted ``y`` at the low end, the
-        vertex and the high end (``fit_low``, ``fit_vertex``, ``fit_high``).
+        vertex and the high end (``fit_low``, ``fit_vertex``, ``fit_high``); all NaN for
+        ``'n/a'``.
     """
     fit = quadratic_fit(x, y)
     lo, hi = fit.x_min, fit.x_max
+    if fit.n < MIN_SAMPLES or _is_constant(np.array([lo, hi])):
+        return "n/a", {"r2": math.nan, "vertex": math.nan, "fit_low": math.nan,
+                       "fit_vertex": math.nan, "fit_high": math.nan}
     vertex = fit.vertex
     inside = math.isfinite(vertex) and lo < vertex < hi
     evidence = {"r2": fit.r2, "vertex": vertex if inside else math.nan,
-                "fit_low": float(fit(lo)) if fit.n else math.nan,
-                "fit_vertex": float(fit(vertex)) if inside else math.nan,
-                "fit_high": float(fit(hi)) if fit.n else math.nan}
+                "fit_low": float(fit(lo)), "fit_vertex": float(fit(vertex)) if inside else math.nan,
+                "fit_high": float(fit(hi))}
     if not (math.isfinite(fit.r2) and fit.r2 >= r2_min):
         return "0", evidence
     sign = 1.0 if higher_is_better else -1.0
@@ -554,7 +562,8 @@ def table6(frame: pd.DataFrame, *, r2_min: float = R2_MIN, r2_strong: float = R2
 
     ``'+'`` means that increasing the parameter improves the performance variable (a shorter
     rise or settling time, less overshoot, a larger gain margin), ``'-'`` that it impairs it,
-    doubled for a strong fit, ``'+-'`` improves then impairs, ``'0'`` no clear trend.
+    doubled for a strong fit, ``'+-'`` improves then impairs (``'-+'`` the reverse), ``'0'``
+    no clear trend, ``'n/a'`` too few finite samples to judge.
 
     Parameters
     ----------

@@ -20,6 +20,7 @@ their text chunks, so the same inputs give the same bytes.
 from __future__ import annotations
 
 import math
+import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -127,7 +128,16 @@ PARAMETERS = {"bandwidth": ("bandwidth_target_rad_s", "bandwidth", "rad/s"),
               "phase_margin": ("phase_margin_target_deg", "phase margin", "deg")}
 SYMBOL_WORDS = {"+": "improves", "++": "improves strongly", "-": "impairs",
                 "--": "impairs strongly", "+-": "improves, then impairs",
-                "-+": "impairs, then improves", "0": "has no clear effect"}
+                "-+": "impairs, then improves", "0": "has no clear effect",
+                "n/a": "cannot be judged (too few finite values or a single parameter value)"}
+UNDEFINED = "n/a"
+"""The Table 6 symbol of a trend that cannot be judged; never compared with the paper's."""
+LINEARISATION_WORDS = {
+    "operating-point": "linearised at its operating point, holding the set-point against the "
+                       "mean current",
+    "still-water": "linearised in still water, without current",
+}
+"""How the report names each ``linearisation`` setting (``bluerov_cli.linearize``)."""
 
 STEP_PANELS = (("rise_time_s", "rise [s]"), ("settling_time_s", "settling [s]"),
                ("overshoot_pct", "overshoot [%]"), ("gain_margin_db", "GM [dB]"))
@@ -324,6 +334,12 @@ def _f(value, digits: int = 3) -> str:
     return "0" if text == "-0" else text
 
 
+def _q(value, unit: str, digits: int = 3) -> str:
+    """A quantity with its unit; ``n/a`` without one."""
+    text = _f(value, digits)
+    return text if text == "n/a" else f"{text} {unit}"
+
+
 def _r2(value) -> str:
     """A coefficient of determination with two decimals."""
     value = float(value)
@@ -367,6 +383,22 @@ def _compare(new, old) -> int:
     if math.isnan(change) or abs(change) < CHANGE:
         return 0
     return -1 if change < 0 else 1
+
+
+def _ratio(a, b) -> float:
+    """``a/b`` when both are finite and ``b`` is positive, else NaN (never printed as such)."""
+    a, b = float(a), float(b)
+    return a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else math.nan
+
+
+def _longer(value, base) -> bool | None:
+    """Whether ``value`` is at least :data:`LONGER` times ``base`` (a time that never ends,
+    ``inf``, against a finite one counts); None when the two cannot be compared."""
+    value, base = float(value), float(base)
+    if math.isinf(value) and math.isfinite(base):
+        return True
+    ratio = _ratio(value, base)
+    return ratio >= LONGER if math.isfinite(ratio) else None
 
 
 def _spread(values) -> float:
@@ -743,7 +775,7 @@ def _gains_rows(ctx: Context, gains, case_name: str, objective) -> tuple[list, d
         t = targets.get(axis, {})
         target = (f"{_f(t['bandwidth_rad_s'])} / {_f(t['phase_margin_deg'])}"
                   if "bandwidth_rad_s" in t else "–")
-        misses = objective.violations(m) if objective is not None else []
+        misses = _misses(objective, m) if objective is not None else []
         rows.append([f"`{gains.name}`", axis, _f(g.kp, 5), _f(g.ki, 5), _f(g.kd, 5),
                      _f(g.n, 5), target, _f(m["crossover_rad_s"]), _f(m["phase_margin_deg"]),
                      _f(m["gain_margin_db"]), _f(m["ms"]), _f(m["rise_time_s"]),
@@ -760,8 +792,9 @@ def _tables45(doc: Document, ctx: Context) -> None:
     if ctx.case(base) is None:
         doc.add(f"*No case file `configs/cases/{base}.toml`.*")
         return
-    doc.add(f"Each gain set on our per-axis plants of the base case `{base}`, linearised at its "
-            "operating point (holding the set-point against the mean current): the bandwidth "
+    kind = ctx.case(base).linearisation
+    doc.add(f"Each gain set on our per-axis plants of the base case `{base}`, "
+            f"{_linearised(kind)} (its `control.linearisation` is `{kind}`): the bandwidth "
             "(gain crossover) [rad/s], phase margin [deg], gain margin [dB] and peak "
             "sensitivity it achieves, its linear step metrics, and the bounds of its objective "
             "it misses. \"Design\" is the bandwidth / phase margin a set was tuned for.")
@@ -807,6 +840,16 @@ def _tables45(doc: Document, ctx: Context) -> None:
                 "`configs/gains/paper-*.toml` equal `paper_values.toml`.")
 
 
+def _misses(objective, metrics: dict) -> list[str]:
+    """The bounds ``metrics`` miss (:meth:`Objective.violations`), a missing value (NaN, which
+    misses its bound) worded as such rather than printed as ``NaN``."""
+    return [_no_nan(text) for text in objective.violations(metrics)]
+
+
+def _no_nan(text: str) -> str:
+    return re.sub(r"\bundefined \(NaN\)", "has no value", str(text)).replace("NaN", "n/a")
+
+
 def _bounds_text(objective) -> str:
     parts = []
     if objective.rise_time_max_s is not None:
@@ -820,7 +863,13 @@ def _bounds_text(objective) -> str:
     return ", ".join(parts) or "no bounds"
 
 
+def _damping_text(d) -> str:
+    """Damping slopes of the three axes with their units."""
+    return (f"surge {_f(d[0])} N s/m, sway {_f(d[1])} N s/m, yaw {_f(d[2])} N m s/rad")
+
+
 def _gains_findings(doc, ctx, name, results, objective, base) -> None:
+    from bluerov_cli.linearize import axis_damping, operating_point
     from bluerov_cli.tuning import evaluate_gains
 
     if objective is None:
@@ -838,7 +887,7 @@ def _gains_findings(doc, ctx, name, results, objective, base) -> None:
     if key not in results:
         return
     gains, linear = results[key]
-    misses = {a: objective.violations(linear[a]) for a in AXES}
+    misses = {a: _misses(objective, linear[a]) for a in AXES}
     missed = [a for a in AXES if misses[a]]
     bws = [linear[a]["crossover_rad_s"] for a in AXES]
     text = (f"the paper's {name} gains (`{key}`) cross over at {_range(bws)} rad/s on our "
@@ -846,13 +895,24 @@ def _gains_findings(doc, ctx, name, results, objective, base) -> None:
             f"{3 - len(missed)} of 3 axes")
     if missed:
         text += " (" + "; ".join(f"{a}: {', '.join(misses[a])}" for a in missed) + ")"
-        still = evaluate_gains(ctx.plants(base, "still-water"), gains)
-        still_met = [a for a in AXES if not objective.violations(still[a])]
-        if len(still_met) > 3 - len(missed):
-            text += (f". On our still-water plant (no current, zero damping) they meet them on "
-                     f"{len(still_met)} of 3 axes ({_join(still_met)}), which is consistent "
-                     "with the paper's tuner having seen far less damping than our operating "
-                     "point against the mean current")
+        case = ctx.case(base)
+        if case.linearisation != "still-water":
+            still = evaluate_gains(ctx.plants(base, "still-water"), gains)
+            still_met = [a for a in AXES if not objective.violations(still[a])]
+            d_still = axis_damping(case.vehicle, operating_point(
+                case.vehicle, case.current, case.setpoint[2], "still-water"))
+            d_ours = axis_damping(case.vehicle, operating_point(
+                case.vehicle, case.current, case.setpoint[2], case.linearisation))
+            if len(still_met) > 3 - len(missed):
+                damping = ("zero damping" if not np.any(d_still) else
+                           "damping " + _damping_text(d_still))
+                text += (f". On our still-water plant (no current, {damping}) they meet them "
+                         f"on {len(still_met)} of 3 axes ({_join(still_met)}), against "
+                         f"{3 - len(missed)} on the plant {_linearised(case.linearisation)} "
+                         f"(damping {_damping_text(d_ours)})")
+                if np.all(d_still <= d_ours) and np.any(d_still < d_ours):
+                    text += ("; a possible reason (an interpretation, not tested here): the "
+                             "paper's tuner saw less damping than our plant has")
         doc.find(f"Tables 4-5 ({name})", "disagrees", text + ".")
     else:
         doc.find(f"Tables 4-5 ({name})", "agrees", text + ".")
@@ -918,10 +978,11 @@ def _figure8(doc: Document, ctx: Context) -> None:
 
 
 def _symbol_class(symbol) -> str:
-    """A Table 6 symbol reduced to its direction: ``+``, ``-``, ``+-``, ``-+`` or ``0``."""
+    """A Table 6 symbol reduced to its direction: ``+``, ``-``, ``+-``, ``-+``, ``0``, or
+    :data:`UNDEFINED` for a missing or undefined trend (anything but signs and ``0``)."""
     text = str(symbol).strip().replace("−", "-").replace("±", "+-").replace("+/-", "+-")
-    if text in ("", "nan", "None"):
-        return "?"
+    if not text or set(text) - set("+-0"):
+        return UNDEFINED
     if text.startswith("+") and "-" in text:
         return "+-"
     if text.startswith("-") and "+" in text:
@@ -933,7 +994,52 @@ def _symbol_class(symbol) -> str:
     return "0"
 
 
-def _trends(frame: pd.DataFrame, prefix: str = "") -> dict:
+def _same_direction(ours, paper) -> bool | None:
+    """Whether two Table 6 symbols point the same way; None when either is undefined."""
+    a, b = _symbol_class(ours), _symbol_class(paper)
+    if UNDEFINED in (a, b):
+        return None
+    return a == b
+
+
+def _rule(sens: SensitivityData) -> tuple[dict, bool]:
+    """The Table 6 rule the sensitivity folder was made with (its manifest's ``table6_rule``),
+    else :mod:`bluerov_cli.analysis`'s defaults; and whether the manifest records it."""
+    from bluerov_cli import analysis
+
+    rule = {"r2_min": analysis.R2_MIN, "r2_strong": analysis.R2_STRONG,
+            "turn_fraction": analysis.TURN_FRACTION}
+    config = sens.source.manifest.get("config", {})
+    stored = config.get("table6_rule") if isinstance(config, dict) else None
+    if not isinstance(stored, dict):
+        return rule, False
+    try:
+        rule.update({k: float(stored[k]) for k in rule if k in stored})
+    except (TypeError, ValueError):
+        return rule, False
+    return rule, all(k in stored for k in rule)
+
+
+def _linearisation(manifest: dict) -> str | None:
+    """The ``linearisation`` a sensitivity folder's plants used (its manifest), or None."""
+    config = manifest.get("config", {})
+    if not isinstance(config, dict):
+        return None
+    kind = config.get("linearisation")
+    if not kind and isinstance(config.get("case"), dict):
+        control = config["case"].get("control", {})
+        kind = control.get("linearisation") if isinstance(control, dict) else None
+    return str(kind) if kind else None
+
+
+def _linearised(kind) -> str:
+    """Words for a ``linearisation`` setting."""
+    if not kind:
+        return "at a linearisation its results folder does not record"
+    return LINEARISATION_WORDS.get(kind, f"linearised with `{kind}`")
+
+
+def _trends(frame: pd.DataFrame, prefix: str = "", rule: dict | None = None) -> dict:
     """``{(variable, parameter): (symbol, evidence)}`` by the rule of Table 6."""
     from bluerov_cli.analysis import PERFORMANCE_VARIABLES, trend_symbol
 
@@ -944,14 +1050,18 @@ def _trends(frame: pd.DataFrame, prefix: str = "") -> dict:
             continue
         for name, (parameter, _, _) in PARAMETERS.items():
             out[(label, name)] = trend_symbol(frame[parameter], frame[column],
-                                              higher_is_better=higher)
+                                              higher_is_better=higher, **(rule or {}))
     return out
 
 
 def _trend_text(label, name, symbol, evidence, unit) -> str:
     parameter, word, punit = PARAMETERS[name]
-    text = (f"vs {word}: R² = {_r2(evidence['r2'])}, "
-            f"{SYMBOL_WORDS.get(symbol, symbol)} (`{symbol}`)")
+    if _symbol_class(symbol) == UNDEFINED:
+        return f"vs {word}: {SYMBOL_WORDS[UNDEFINED]} (`{UNDEFINED}`)"
+    r2 = evidence.get("r2", math.nan)
+    shown = ("undefined (the metric is constant over the grid)"
+             if symbol == "0" and not math.isfinite(r2) else _r2(r2))
+    text = f"vs {word}: R² = {shown}, {SYMBOL_WORDS.get(symbol, symbol)} (`{symbol}`)"
     if math.isfinite(evidence.get("r2", math.nan)) and symbol != "0":
         text += (f"; fitted {_f(evidence['fit_low'])} → {_f(evidence['fit_high'])} {unit} "
                  "over the grid")
@@ -964,14 +1074,21 @@ def _trend_text(label, name, symbol, evidence, unit) -> str:
 def _sensitivity_symbols(sens: SensitivityData, axis: str, trends: dict) -> dict:
     """Our Table 6 symbols: the folder's ``table6-<axis>.csv`` where present, else recomputed."""
     symbols = {key: value[0] for key, value in trends.items()}
-    table6 = sens.optional(f"table6-{axis}.csv")
-    if table6 is None:
+    path = sens.source.path / f"table6-{axis}.csv"
+    if not path.is_file():
         return symbols
+    try:  # as text: a column of '0' and 'n/a' must not turn into the floats 0.0 and NaN
+        table6 = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise ConfigError(path, None, f"not a readable CSV table ({type(exc).__name__})") \
+            from None
     for _, row in table6.iterrows():
-        label = _match_label(str(row["performance_variable"]))
+        label = _match_label(str(row.get("performance_variable", "")))
         for name in PARAMETERS:
             if label is not None and name in row:
-                symbols[(label, name)] = str(row[name])
+                symbol = str(row[name]).strip()
+                symbols[(label, name)] = UNDEFINED if _symbol_class(symbol) == UNDEFINED \
+                    else symbol
     return symbols
 
 
@@ -989,7 +1106,7 @@ def _match_label(text: str) -> str | None:
 
 
 def _sensitivity(doc: Document, ctx: Context) -> None:
-    from bluerov_cli.analysis import PAPER_TABLE6, PERFORMANCE_VARIABLES
+    from bluerov_cli.analysis import MIN_SAMPLES, PAPER_TABLE6, PERFORMANCE_VARIABLES
 
     doc.section("Figures 9-12: sensitivity to bandwidth and phase margin")
     doc.quote("sec62")
@@ -1002,24 +1119,35 @@ def _sensitivity(doc: Document, ctx: Context) -> None:
         doc.missing("sensitivity", "sensitivity")
         return
     axis = "surge" if "surge" in sens.axes else sens.axes[0]
+    comparable = axis == "surge"  # the paper's Figures 9-13 and Table 6 are of surge only
     rows = sens.rows(axis)
     all_rows = sens.table[sens.table["axis"] == axis]
     bw = rows["bandwidth_target_rad_s"]
     pm = rows["phase_margin_target_deg"]
+    rule, recorded = _rule(sens)
     case = sens.case_name or "the case of the sensitivity folder"
-    doc.add(f"Our study: `{case}`, {axis}, linearised at its operating point; "
+    doc.add(f"Our study: `{case}`, {axis}, {_linearised(_linearisation(sens.source.manifest))}; "
             f"{len(all_rows)} grid points, {len(rows)} designed, bandwidth "
             f"{_range(bw)} rad/s × phase margin {_range(pm)} deg (`{sens.source.name}`). "
             "Each trend is judged by the rule of Table 6: the quadratic fit of the metric on "
-            "the parameter, `0` when its R² is below 0.2, else the direction in which raising "
-            "the parameter moves performance (shorter rise or settling time, less overshoot, "
-            "larger gain margin).")
+            f"the parameter, `0` when its R² is below {_f(rule['r2_min'])} (or the metric is "
+            "constant), else the direction in which raising the parameter moves performance "
+            "(shorter rise or settling time, less overshoot, larger gain margin); `n/a` when "
+            f"fewer than {MIN_SAMPLES} points are finite or the parameter takes a single "
+            "value, a trend that is never counted for or against the paper ("
+            + ("the thresholds recorded in the folder's manifest" if recorded else
+               "the folder's manifest records no rule: the defaults of `bluerov_cli.analysis`")
+            + ").")
+    if not comparable:
+        doc.add(f"**No comparison with the paper:** its Figures 9-13 and Table 6 are of surge, "
+                f"and `{sens.source.name}` has no surge axis ({_join(sens.axes)}); its {axis} "
+                "results are shown without verdicts against them.")
     heat = sens.source.path / "plots" / f"heatmap-{axis}.png"
     if heat.is_file():
         doc.figure(f"heatmap-{axis}.png", f"Metrics of {axis} over the grid", source=heat)
-    trends = _trends(rows)
+    trends = _trends(rows, rule=rule)
     symbols = _sensitivity_symbols(sens, axis, trends)
-    td_trends = _trends(rows, "td_") if "td_rise_time_s" in rows else {}
+    td_trends = _trends(rows, "td_", rule) if "td_rise_time_s" in rows else {}
     units = {"Rise time": "s", "Settling time": "s", "Overshoot": "%", "Gain margin": "dB"}
     for label, metric, number in SENSITIVITY_FIGURES:
         doc.sub(f"{number}: {label.lower()}")
@@ -1027,30 +1155,43 @@ def _sensitivity(doc: Document, ctx: Context) -> None:
         doc.figure(f"fig{number.split()[1]:0>2}-sensitivity-{axis}-{metric}.png",
                    f"{number} (ours): {label.lower()} of {axis} over bandwidth and phase margin",
                    source=sens.source.path / "plots" / f"sensitivity-{axis}-{metric}.png")
-        parts, agree = [], 0
+        parts, agree, compared = [], 0, 0
         for name in PARAMETERS:
             if (label, name) not in trends:
                 continue
-            ours = symbols[(label, name)]
-            paper = PAPER_TABLE6[label][name]
-            same = _symbol_class(ours) == _symbol_class(paper)
-            agree += same
-            evidence = trends[(label, name)][1]
-            parts.append(_trend_text(label, name, ours, evidence, units[label])
-                         + f" — paper `{paper}`")
+            ours = symbols.get((label, name), UNDEFINED)
+            text = _trend_text(label, name, ours, trends[(label, name)][1], units[label])
+            if comparable:
+                paper = PAPER_TABLE6[label][name]
+                same = _same_direction(ours, paper)
+                compared += same is not None
+                agree += bool(same)
+                text += f" — paper `{paper}`" + (", not compared" if same is None else "")
+            parts.append(text)
         if not parts:
             continue
-        verdict = ("agrees" if agree == len(parts) else
-                   "partly agrees" if agree else "disagrees")
-        doc.find(number, verdict, f"{axis} {label.lower()}: " + "; ".join(parts) + ".")
+        sentence = f"{axis} {label.lower()}: " + "; ".join(parts) + "."
+        if compared:
+            verdict = ("agrees" if agree == compared else
+                       "partly agrees" if agree else "disagrees")
+            doc.find(number, verdict, sentence)
+        else:
+            doc.add(f"Ours ({'no trend to compare' if comparable else 'not compared'}): "
+                    + sentence)
         if td_trends and (label, "bandwidth") in td_trends:
             td = [f"{PARAMETERS[n][1]} `{td_trends[(label, n)][0]}`" for n in PARAMETERS]
             doc.add(f"Nonlinear runs of the same grid points (`td_` columns): {_join(td)}.")
-    _figure13(doc, sens, axis)
-    _table6(doc, sens, symbols, td_trends, axis, PERFORMANCE_VARIABLES, PAPER_TABLE6)
+    _figure13(doc, sens, axis, comparable)
+    _table6(doc, sens, symbols, td_trends, axis, PERFORMANCE_VARIABLES, PAPER_TABLE6,
+            comparable=comparable, rule=rule)
 
 
-def _figure13(doc: Document, sens: SensitivityData, axis: str) -> None:
+def _quoted_numbers(key: str) -> list[float]:
+    """The coefficients of determination a quote of the paper states, in the order given."""
+    return [float(v) for v in re.findall(r"\d+\.\d+", PAPER[key])]
+
+
+def _figure13(doc: Document, sens: SensitivityData, axis: str, comparable: bool) -> None:
     doc.section("Figure 13: determination matrix")
     ours = sens.optional(f"determination-{axis}.csv")
     comparison = sens.optional(f"determination-comparison-{axis}.csv")
@@ -1061,9 +1202,11 @@ def _figure13(doc: Document, sens: SensitivityData, axis: str) -> None:
                 "missing from the sensitivity folder.*")
         return
     ours = ours.set_index(ours.columns[0])
-    paper = {(r.predictor, r.response): r.paper for r in comparison.itertuples()}
+    paper = ({(r.predictor, r.response): float(r.paper) for r in comparison.itertuples()}
+             if comparable else {})
     doc.add("R² of the quadratic fit of the column (response) on the row (predictor), eq. (8); "
-            "ours, with the paper's Figure 13 in brackets.")
+            + ("ours, with the paper's Figure 13 in brackets." if comparable else
+               f"ours only (the paper's Figure 13 is of surge, this is {axis})."))
     header = ["predictor \\ response"] + list(ours.columns)
     rows = []
     for predictor in ours.index:
@@ -1076,6 +1219,8 @@ def _figure13(doc: Document, sens: SensitivityData, axis: str) -> None:
             cells.append(cell)
         rows.append(cells)
     doc.table(header, rows)
+    if not comparable:
+        return
     off = comparison[comparison["predictor"] != comparison["response"]]
     off = off[np.isfinite(off["ours"].astype(float)) & np.isfinite(off["paper"].astype(float))]
     if len(off) >= 3:
@@ -1083,82 +1228,118 @@ def _figure13(doc: Document, sens: SensitivityData, axis: str) -> None:
         b = off["paper"].astype(float).rank().to_numpy()
         rho = float(np.corrcoef(a, b)[0, 1]) if np.std(a) > 0 and np.std(b) > 0 else math.nan
         within = int((off["difference"].abs() <= R2_TOLERANCE).sum())
-        doc.add(f"Over the {len(off)} off-diagonal entries: mean |ours − paper| = "
-                f"{_r2(off['difference'].abs().mean())}, {within} within ±{R2_TOLERANCE:g}, "
-                f"rank correlation {_r2(rho)}.")
+        doc.add(f"Over the {len(off)} off-diagonal entries where both are defined: mean |ours − "
+                f"paper| = {_r2(off['difference'].abs().mean())}, {within} within "
+                f"±{R2_TOLERANCE:g}, rank correlation {_r2(rho)}.")
         largest = off.reindex(off["difference"].abs().sort_values(ascending=False).index)[:3]
         doc.add("Largest differences: " + "; ".join(
             f"{r.predictor} → {r.response} ours {_r2(r.ours)}, paper {_r2(r.paper)}"
             for r in largest.itertuples()) + ".")
     for key, cells in FIG13_OBSERVATIONS:
         doc.add(_quote(PAPER[key]))
-        parts, close, stronger = [], 0, 0
-        for predictor, response in cells:
+        quoted = _quoted_numbers(key)
+        parts, notes, close, stronger, compared = [], [], 0, 0, 0
+        for k, (predictor, response) in enumerate(cells):
             try:
                 mine = float(ours.loc[predictor, response])
             except KeyError:
                 continue
             theirs = paper.get((predictor, response), math.nan)
-            ok = math.isfinite(mine) and abs(mine - theirs) <= R2_TOLERANCE
+            if len(quoted) == len(cells) and math.isfinite(theirs) \
+                    and round(quoted[k], 2) != round(theirs, 2):
+                notes.append(f"the paper's text quotes {quoted[k]:.2f} for {predictor} → "
+                             f"{response}, its Figure 13 matrix {_r2(theirs)}; we compare with "
+                             "the matrix")
+            text = f"{predictor} → {response}: ours {_r2(mine)}, paper {_r2(theirs)}"
+            if not (math.isfinite(mine) and math.isfinite(theirs)):
+                parts.append(text + " (n/a, not compared)")
+                continue
+            compared += 1
+            ok = abs(mine - theirs) <= R2_TOLERANCE
             close += ok
             stronger += (not ok) and mine > theirs
-            parts.append(f"{predictor} → {response}: ours {_r2(mine)}, paper "
-                         f"{_r2(theirs)}" + ("" if ok else (" (stronger)" if mine > theirs
-                                                              else " (weaker)")))
+            parts.append(text + ("" if ok else " (stronger)" if mine > theirs else " (weaker)"))
         if not parts:
+            continue
+        sentence = f"{axis}: " + "; ".join(parts + notes) + "."
+        if not compared:
+            doc.add(sentence)
             continue
         # Each observation claims a relationship of some strength: a stronger one of ours
         # confirms it, a weaker one does not.
-        verdict = ("agrees" if close == len(parts) else
-                   "partly agrees" if close + stronger == len(parts) or close else "disagrees")
-        doc.find("Figure 13", verdict, f"{axis}: " + "; ".join(parts) + ".")
+        verdict = ("agrees" if close == compared else
+                   "partly agrees" if close + stronger == compared or close else "disagrees")
+        doc.find("Figure 13", verdict, sentence)
 
 
-def _table6(doc, sens, symbols, td_trends, axis, variables, paper_table) -> None:
+def _table6(doc, sens, symbols, td_trends, axis, variables, paper_table, *, comparable=True,
+            rule=None) -> None:
     doc.section("Table 6: summary of trends")
     doc.quote("table6")
-    rows, agree, compared = [], 0, 0
+    rule = rule or _rule(sens)[0]
+    rows, agree, compared, undefined = [], 0, 0, 0
     for label in variables:
         row = [label]
         for name in PARAMETERS:
-            ours = symbols.get((label, name), "?")
-            paper = paper_table[label][name]
-            same = _symbol_class(ours) == _symbol_class(paper)
-            compared += 1
-            agree += same
-            row += [f"`{ours}`", f"`{paper}`", "yes" if same else "**no**"]
+            ours = symbols.get((label, name), UNDEFINED)
+            row.append(f"`{ours}`")
+            if comparable:
+                paper = paper_table[label][name]
+                same = _same_direction(ours, paper)
+                if same is None:
+                    undefined += 1
+                else:
+                    compared += 1
+                    agree += same
+                row += [f"`{paper}`", "n/a" if same is None else "yes" if same else "**no**"]
             if td_trends:
                 td = td_trends.get((label, name))
                 row.append(f"`{td[0]}`" if td else "–")
         rows.append(row)
     header = ["variable"]
     for name in PARAMETERS:
-        header += [f"{PARAMETERS[name][1]}: ours", "paper", "same direction"]
+        header.append(f"{PARAMETERS[name][1]}: ours")
+        if comparable:
+            header += ["paper", "same direction"]
         if td_trends:
             header.append("nonlinear")
     doc.add(f"{axis}; `+` raising the parameter improves the variable, `-` impairs it, `+-` "
-            "improves then impairs, `0` no clear trend; a doubled sign marks R² ≥ 0.4. "
-            "\"Same direction\" ignores the doubling.")
+            "improves then impairs, `0` no clear trend, `n/a` cannot be judged; a doubled sign "
+            f"marks R² ≥ {_f(rule['r2_strong'])}."
+            + (" \"Same direction\" ignores the doubling." if comparable else ""))
     doc.table(header, rows)
-    doc.add(f"{agree} of {compared} entries point the same way as the paper's Table 6.")
+    if comparable:
+        text = f"{agree} of {compared} entries point the same way as the paper's Table 6"
+        if undefined:
+            text += f"; {undefined} more are `n/a` and not compared"
+        doc.add(text + ".")
+    else:
+        doc.add("Not compared with the paper's Table 6, which is of surge.")
     others = [a for a in sens.axes if a != axis]
     for other in others:
         o_rows = sens.rows(other)
-        o_symbols = _sensitivity_symbols(sens, other, _trends(o_rows))
+        o_symbols = _sensitivity_symbols(sens, other, _trends(o_rows, rule=rule))
         doc.add(f"{other} (not in the paper): " + "; ".join(
-            f"{label.lower()} bandwidth `{o_symbols.get((label, 'bandwidth'), '?')}`, phase "
-            f"margin `{o_symbols.get((label, 'phase_margin'), '?')}`" for label in variables)
-            + ".")
+            f"{label.lower()} bandwidth `{o_symbols.get((label, 'bandwidth'), UNDEFINED)}`, "
+            f"phase margin `{o_symbols.get((label, 'phase_margin'), UNDEFINED)}`"
+            for label in variables) + ".")
         path = sens.source.path / "plots" / f"determination-{other}.png"
         if path.is_file():
             doc.figure(f"determination-{other}.png", f"determination matrix, {other}",
                        source=path)
     if td_trends:
-        same = sum(_symbol_class(td_trends[k][0]) == _symbol_class(symbols.get(k, "?"))
-                   for k in td_trends)
-        doc.find("Table 6", "verification",
-                 f"on the nonlinear runs of the same grid points, {same} of {len(td_trends)} "
-                 f"{axis} trends keep the direction of the linear ones.")
+        pairs = [_same_direction(td_trends[k][0], symbols.get(k, UNDEFINED)) for k in td_trends]
+        judged = [p for p in pairs if p is not None]
+        text = (f"on the nonlinear runs of the same grid points, {sum(judged)} of {len(judged)} "
+                f"{axis} trends that can be judged on both sides keep the direction of the "
+                "linear ones")
+        if len(judged) < len(pairs):
+            text += (f"; {len(pairs) - len(judged)} more are `n/a` on the linear or the "
+                     "nonlinear side")
+        if judged:
+            doc.find("Table 6", "verification", text + ".")
+        else:
+            doc.add(text[0].upper() + text[1:] + ".")
 
 
 # --- case study: Figures 14-21 ---------------------------------------------------------------
@@ -1220,8 +1401,74 @@ def _row(table, objective, case, axis):
         return None
 
 
-def _claim_45(doc: Document, ctx: Context, table: pd.DataFrame) -> None:
+def _loop_stable(ctx: Context, sweep: SweepData, row, case: str, axis: str) -> bool:
+    """Whether a sweep loop's linear closed loop is stable: the ``closed_loop_stable`` flag of
+    the gains it ran with (``gains.csv``) on the case's plant; without them, whether its linear
+    step metrics exist (they are NaN exactly when the closed loop is unstable)."""
+    from bluerov_cli.metrics import linear_step_metrics
+    from bluerov_cli.pid import PIDGains
+
+    gains = sweep.gain_values(str(row["gains"]))
+    plants = ctx.plants(case)
+    if gains is not None and axis in gains and plants is not None:
+        return bool(linear_step_metrics(plants[axis], PIDGains(*gains[axis]))
+                    ["closed_loop_stable"])
+    return math.isfinite(float(row["linear_rise_time_s"]))
+
+
+def _plant_difference(ctx: Context, case_name: str, base: str) -> str | None:
+    """What separates the linearised plants of two cases, computed from their settings."""
     from bluerov_cli.linearize import axis_damping, operating_point
+
+    case, base_case = ctx.case(case_name), ctx.case(base)
+    if case is None or base_case is None:
+        return None
+    d = {}
+    for name, c in ((base, base_case), (case_name, case)):
+        d[name] = axis_damping(c.vehicle, operating_point(c.vehicle, c.current, c.setpoint[2],
+                                                          c.linearisation))
+    slopes = (f"surge {_f(d[base][0])} → {_f(d[case_name][0])} N s/m, sway "
+              f"{_f(d[base][1])} → {_f(d[case_name][1])} N s/m, yaw {_f(d[base][2])} → "
+              f"{_f(d[case_name][2])} N m s/rad")
+    # Each axis's plant is w_f / ((s + w_f) s (M s + d)): with the same vehicle (M, w_f) only
+    # the drag slope d can differ.
+    if case.vehicle == base_case.vehicle:
+        return (f"{case_name} has the vehicle of {base}, so its linearised plant differs only in "
+                f"the drag slopes ({slopes})")
+    return f"{case_name} has another vehicle than {base}; drag slopes {slopes}"
+
+
+CURRENT_FIELDS = (("speed_mps", "current speed", "m/s"), ("heading_deg", "current heading", "°"),
+                  ("cv", "cv", ""), ("correlation_time_s", "current correlation time", "s"))
+
+
+def _same_plant(ctx: Context, case_name: str, base: str) -> str | None:
+    """Why two cases share their linearised plants, computed from their settings (the same
+    vehicle and the same operating point); None if they do not or cannot be compared."""
+    from bluerov_cli.linearize import operating_point
+
+    case, base_case = ctx.case(case_name), ctx.case(base)
+    if case is None or base_case is None or case.vehicle != base_case.vehicle:
+        return None
+    a, b = (operating_point(c.vehicle, c.current, c.setpoint[2], c.linearisation)
+            for c in (base_case, case))
+    if not (a.kind == b.kind and a.heading_rad == b.heading_rad
+            and np.array_equal(a.relative_velocity, b.relative_velocity)):
+        return None
+    differs = [f"{word} {_f(getattr(case.current, key))}{unit} vs "
+               f"{_f(getattr(base_case.current, key))}{unit}"
+               for key, word, unit in CURRENT_FIELDS
+               if getattr(case.current, key) != getattr(base_case.current, key)]
+    text = (f"the two cases have the same vehicle and, under `{a.kind}` linearisation, the "
+            "same operating point, hence the same linearised plant")
+    if differs:
+        text += (f"; they differ in {_join(differs)}, which "
+                 f"{'does' if len(differs) == 1 else 'do'} not move the operating point")
+    return text
+
+
+def _claim_45(doc: Document, ctx: Context, table: pd.DataFrame) -> None:
+    from bluerov_cli.config import load_gains
     from bluerov_cli.tuning import evaluate_gains
 
     doc.add(_quote(PAPER["fig14_45"]))
@@ -1238,49 +1485,74 @@ def _claim_45(doc: Document, ctx: Context, table: pd.DataFrame) -> None:
             b = _row(table, objective, base, "surge")
             if r is None:
                 continue
-            linear_unstable = not math.isfinite(float(r["linear_rise_time_s"]))
+            linear_stable = _loop_stable(ctx, sweep, r, case, "surge")
             diverged = int(r["diverged"]) > 0
-            if linear_unstable or diverged:
-                unstable.append(f"{case} ({objective})")
+            if not linear_stable or diverged:
+                unstable.append(f"{case} ({objective}: "
+                                + ", ".join((["linear loop unstable"] if not linear_stable
+                                             else [])
+                                            + ([f"{int(r['diverged'])} of {int(r['samples'])} "
+                                                "nonlinear runs diverged"] if diverged else []))
+                                + ")")
             gms.append(float(r["linear_gain_margin_db"]))
-            rows.append([f"`{case}`", objective, _f(r["linear_gain_margin_db"]),
-                         _f(r["linear_phase_margin_deg"]), _f(r["linear_settling_time_s"]),
+            rows.append([f"`{case}`", objective, "yes" if linear_stable else "**no**",
+                         _f(r["linear_gain_margin_db"]), _f(r["linear_phase_margin_deg"]),
+                         _f(r["linear_settling_time_s"]),
                          f"{int(r['samples']) - int(r['diverged'])} of {int(r['samples'])}",
                          _f(r["settling_time_s"]),
                          _f(b["settling_time_s"]) if b is not None else "–"])
-    doc.table(["case", "objective", "linear GM [dB]", "linear PM [deg]", "linear settling [s]",
-               "runs finite", "nonlinear settling [s]", "same, base case"], rows)
+    doc.table(["case", "objective", "linear loop stable", "linear GM [dB]", "linear PM [deg]",
+               "linear settling [s]", "runs finite", "nonlinear settling [s]",
+               "same, base case"], rows)
     if unstable:
         doc.find("Figures 14-15", "agrees",
-                 f"surge is unstable at 45° in {_join(unstable)} (linear loop unstable or the "
-                 "nonlinear run diverged), as the paper reports.")
+                 f"surge is unstable at 45° in {_join(unstable)}, as the paper reports.")
         return
-    details.append(f"all {len(rows)} surge loops at 45° are stable: linear gain margin "
-                   f"{_range(gms)} dB, every nonlinear run stays finite")
-    case = ctx.case(cases[0])
-    base_case = ctx.case(base)
-    if case is not None and base_case is not None:
-        d45 = axis_damping(case.vehicle, operating_point(case.vehicle, case.current,
-                                                         case.setpoint[2]))
-        d30 = axis_damping(base_case.vehicle, operating_point(base_case.vehicle,
-                                                              base_case.current,
-                                                              base_case.setpoint[2]))
-        details.append(f"the 45° current changes only the drag slopes of the linearised plant "
-                       f"(surge {_f(d30[0])} → {_f(d45[0])} N s/m, sway {_f(d30[1])} → "
-                       f"{_f(d45[1])} N s/m)")
-        paper_gms = []
-        for name in ("paper-balanced", "paper-rapid"):
-            path = ctx.configs / "gains" / f"{name}.toml"
-            if path.is_file():
-                from bluerov_cli.config import load_gains
-
-                m = evaluate_gains({"surge": ctx.plants(cases[0])["surge"]},
-                                   load_gains(path))["surge"]
-                paper_gms.append(f"{name} {_f(m['gain_margin_db'])} dB"
-                                 + ("" if m["closed_loop_stable"] else " (unstable)"))
-        if paper_gms:
-            details.append("the paper's own gains are stable on our 45° surge plant too ("
-                           + ", ".join(paper_gms) + ")")
+    details.append(f"all {len(rows)} surge loops at 45° are stable: every linear closed loop "
+                   f"is stable (gain margin {_range(gms)} dB) and every nonlinear run stays "
+                   "finite")
+    difference = _plant_difference(ctx, cases[0], base)
+    if difference:
+        details.append(difference)
+    # The paper's own gains on our 45° surge plants (and on the base case's, for contrast).
+    paper_unstable, paper_stable, paper_parts = [], [], []
+    for name in ("paper-balanced", "paper-rapid"):
+        path = ctx.configs / "gains" / f"{name}.toml"
+        if not path.is_file():
+            continue
+        gains = load_gains(path)
+        flags, margins = [], []
+        for case in cases:
+            plants = ctx.plants(case)
+            if plants is None:
+                continue
+            m = evaluate_gains({"surge": plants["surge"]}, gains)["surge"]
+            flags.append(bool(m["closed_loop_stable"]))
+            margins.append(float(m["gain_margin_db"]))
+        if not flags:
+            continue
+        (paper_stable if all(flags) else paper_unstable).append(name)
+        paper_parts.append(f"{name} gain margin {_range(margins)} dB, "
+                           + ("stable" if all(flags) else
+                              f"unstable on {len(flags) - sum(flags)} of {len(flags)} cases"))
+    if paper_unstable:
+        base_plants = ctx.plants(base)
+        at_base = []
+        for name in paper_unstable:
+            if base_plants is not None:
+                m = evaluate_gains({"surge": base_plants["surge"]},
+                                   load_gains(ctx.configs / "gains" / f"{name}.toml"))["surge"]
+                at_base.append(f"{name} {'stable' if m['closed_loop_stable'] else 'unstable'} "
+                               f"on {base}")
+        text = ("; ".join(details) + "; but the paper's own " + _join(paper_unstable)
+                + " gains are unstable on our 45° surge plant (" + "; ".join(paper_parts) + ")")
+        if at_base:
+            text += " (" + ", ".join(at_base) + ")"
+        doc.find("Figures 14-15", "partly agrees", text + ".")
+        return
+    if paper_stable:
+        details.append("the paper's own gains are stable on our 45° surge plant too ("
+                       + "; ".join(paper_parts) + ")")
     for extra in ctx.more_sweeps:
         m = extra.metrics
         sel = m[m["case"].isin(cases) & (m["axis"] == "surge")]
@@ -1293,14 +1565,18 @@ def _claim_45(doc: Document, ctx: Context, table: pd.DataFrame) -> None:
             if len(ref):
                 text += f" against {_range(ref['rms_error_last_100s'])} m on {extra.base_case}"
             details.append(text)
+            if bad:
+                unstable.append(f"{bad} runs of `{extra.source.name}`")
     unsettled = [f"{c} {o} {a}" for (o, c, a), r in table.iterrows()
                  if c in cases and int(r["unsettled"]) > 0]
     if unsettled:
         details.append("what does not settle within the record at 45° is "
                        + _join(unsettled))
-    doc.find("Figures 14-15", "disagrees",
-             "; ".join(details) + ". So the instability is not a property of the model as "
-             "the paper describes it (Sections 3-4).")
+    text = "; ".join(details) + "."
+    if paper_stable and not unstable:
+        text += (" So, with every loop checked here stable, the instability is not a property "
+                 "of the model as the paper describes it (Sections 3-4).")
+    doc.find("Figures 14-15", "partly agrees" if unstable else "disagrees", text)
 
 
 def _claim_rise(doc: Document, ctx: Context, table: pd.DataFrame) -> None:
@@ -1340,21 +1616,29 @@ def _claim_settling(doc: Document, ctx: Context, table: pd.DataFrame) -> None:
     if r is None or b is None:
         doc.add(f"*The sweep has no rapid run of `{case}`.*")
         return
-    ratio = float(r["linear_settling_time_s"]) / float(b["linear_settling_time_s"])
-    text = (f"rapid sway settling time of {case}: linear {_f(r['linear_settling_time_s'])} s "
-            f"({ratio:.2f} × the base case's {_f(b['linear_settling_time_s'])} s), nonlinear "
-            f"{_f(r['settling_time_s'])} s (base case {_f(b['settling_time_s'])} s)")
-    if ratio >= LONGER:
+    lin, lin_base = float(r["linear_settling_time_s"]), float(b["linear_settling_time_s"])
+    ratio = _ratio(lin, lin_base)
+    text = (f"rapid sway settling time of {case}: linear {_q(lin, 's')} ("
+            + (f"{ratio:.2f} × " if math.isfinite(ratio) else "")
+            + f"the base case's {_q(lin_base, 's')}), nonlinear "
+            f"{_q(r['settling_time_s'], 's')} (base case {_q(b['settling_time_s'], 's')})")
+    if _longer(lin, lin_base):
         doc.find("Figures 14-15", "agrees", text + ".")
         return
     lin_cols = [c for c in table.columns if c.startswith("linear_")]
     same = all(np.isclose(float(r[c]), float(b[c]), rtol=1e-9, atol=0, equal_nan=True)
                for c in lin_cols)
     if same:
-        text += ("; every linear metric of this case equals the base case's, because the "
-                 "linearisation uses the mean current and cv changes only its variance")
-    verdict = "partly agrees" if float(r["settling_time_s"]) >= LONGER * float(
-        b["settling_time_s"]) else "disagrees"
+        text += "; every linear metric of this case equals the base case's"
+        why = _same_plant(ctx, case, sweep.base_case)
+        if why:
+            text += f": {why}"
+    non, non_base = float(r["settling_time_s"]), float(b["settling_time_s"])
+    if not (_longer(lin, lin_base) is not None or _longer(non, non_base) is not None):
+        doc.add(f"No verdict: {text}; neither the linear nor the nonlinear settling times "
+                "can be compared with the base case's.")
+        return
+    verdict = "partly agrees" if _longer(non, non_base) else "disagrees"
     doc.find("Figures 14-15", verdict, text + ".")
 
 
@@ -1461,12 +1745,33 @@ def _objective_targets(ctx: Context) -> str:
         if len(sets) < 2:
             continue
         b, r = sets["balanced"], sets["rapid"]
-        ratio = r["bandwidth_rad_s"] / b["bandwidth_rad_s"]
-        parts.append(f"{owner} rapid gains cross over {ratio:.2f} × as fast as the balanced "
-                     f"ones ({_f(r['bandwidth_rad_s'])} vs "
-                     f"{_f(b['bandwidth_rad_s'])} rad/s) with {_f(r['phase_margin_deg'])}° "
-                     f"instead of {_f(b['phase_margin_deg'])}° phase margin")
+        ratio = _ratio(r["bandwidth_rad_s"], b["bandwidth_rad_s"])
+        speeds = f"{_f(r['bandwidth_rad_s'])} vs {_f(b['bandwidth_rad_s'])} rad/s"
+        parts.append(f"{owner} rapid gains cross over "
+                     + (f"{ratio:.2f} × as fast as the balanced ones ({speeds})"
+                        if math.isfinite(ratio) else f"at {speeds} against the balanced ones")
+                     + f" with {_f(r['phase_margin_deg'])}° instead of "
+                     f"{_f(b['phase_margin_deg'])}° phase margin")
     return "; ".join(parts)
+
+
+RUN_SETTINGS = (("vehicle", "vehicle"), ("current", "current"), ("noise_sigma", "noise"),
+                ("setpoint", "set-point"), ("initial_state", "initial state"),
+                ("anti_windup", "anti-windup"), ("dt_s", "time step"))
+"""Case settings besides the gains that shape a run (the sweep sets duration, seed, samples)."""
+
+
+def _run_differences(ctx: Context, a: str, b: str) -> list[str] | None:
+    """The run settings (:data:`RUN_SETTINGS`) in which two cases differ; None if either case
+    file is missing."""
+    ca, cb = ctx.case(a), ctx.case(b)
+    if ca is None or cb is None:
+        return None
+    return [word for key, word in RUN_SETTINGS if getattr(ca, key) != getattr(cb, key)]
+
+
+def _tally(counts: dict) -> str:
+    return f"{counts['better']} better, {counts['worse']} worse and {counts['same']} the same"
 
 
 def _retune_figures(doc: Document, ctx: Context) -> None:
@@ -1496,8 +1801,9 @@ def _retune_figures(doc: Document, ctx: Context) -> None:
     table = sweep.table()
     rows = []
     changed = {"better": 0, "worse": 0, "same": 0}
-    unchanged = {"better": 0, "worse": 0, "same": 0}
-    identical_pairs, kept_axes = [], set()
+    identical = {"better": 0, "worse": 0, "same": 0}  # pairs whose gains are all the same
+    kept = {"better": 0, "worse": 0, "same": 0}  # unchanged axes of pairs re-tuned elsewhere
+    identical_pairs, kept_axes, other_differences, scenarios = [], set(), set(), []
     for fixed, tuned in pairs:
         for objective in sweep.objectives:
             f_rows = [_row(table, objective, fixed, a) for a in AXES]
@@ -1510,6 +1816,10 @@ def _retune_figures(doc: Document, ctx: Context) -> None:
                      or not np.allclose(f_gains[a], t_gains[a], rtol=1e-9, atol=0)]
             if not moved:
                 identical_pairs.append(f"{tuned} ({objective})")
+                differences = _run_differences(ctx, fixed, tuned)
+                other_differences.update(["an unknown case file"] if differences is None
+                                         else differences)
+                scenarios.append((int(f_rows[0]["scenario"]), int(t_rows[0]["scenario"])))
             else:
                 kept_axes.update(a for a in AXES if a not in moved)
             cells = [f"`{fixed}` → `{tuned}`", objective, _join(moved) if moved else "none"]
@@ -1517,7 +1827,7 @@ def _retune_figures(doc: Document, ctx: Context) -> None:
                 changes = []
                 for axis, fr, tr in zip(AXES, f_rows, t_rows):
                     c = _compare(tr[metric], fr[metric])
-                    bucket = changed if axis in moved else unchanged
+                    bucket = changed if axis in moved else identical if not moved else kept
                     bucket[{-1: "better", 1: "worse", 0: "same"}[c]] += 1
                     changes.append(_pct(_relative(tr[metric], fr[metric])))
                 cells.append(" / ".join(changes))
@@ -1531,16 +1841,21 @@ def _retune_figures(doc: Document, ctx: Context) -> None:
             f"{changed['better']}, worse in {changed['worse']} and the same (within "
             f"{CHANGE * 100:g} %) in {changed['same']} of {total} axis × metric comparisons "
             "(IAE, RMS error over the last 100 s, settling time)")
-    if sum(unchanged.values()):
-        text += (f"; on the {sum(unchanged.values())} axis × metric comparisons whose gains "
-                 "re-tuning leaves unchanged (" + _join(
-                     ([f"every axis of {_join(identical_pairs)}"] if identical_pairs else [])
-                     + ([f"{_join(a for a in AXES if a in kept_axes)} of the other pairs"]
-                        if kept_axes else []))
-                 + ") the runs still differ, "
-                 f"{unchanged['better']} better, {unchanged['worse']} worse and "
-                 f"{unchanged['same']} the same, through their random streams alone: the noise "
-                 "floor of this comparison")
+    if sum(identical.values()):
+        text += (f"; on the {sum(identical.values())} comparisons of "
+                 f"{_join(identical_pairs)}, whose gains re-tuning leaves unchanged on every "
+                 f"axis, the runs still differ: {_tally(identical)}")
+        distinct = all(a != b for a, b in scenarios)
+        if not other_differences and distinct:
+            text += (" — besides the control mode their cases share every run setting, so the "
+                     "runs differ only in their random streams (one per scenario of the sweep): "
+                     "the noise floor of this comparison")
+        elif other_differences:
+            text += f" (their cases also differ in {_join(sorted(other_differences))})"
+    if sum(kept.values()):
+        text += (f"; on the {sum(kept.values())} comparisons of "
+                 f"{_join(a for a in AXES if a in kept_axes)} in the other pairs, whose gains "
+                 f"stay while other axes are re-tuned: {_tally(kept)}")
     if changed["better"] > 2 * changed["worse"]:
         verdict = "agrees"
     elif changed["worse"] > changed["better"]:
@@ -1551,6 +1866,50 @@ def _retune_figures(doc: Document, ctx: Context) -> None:
 
 
 # --- what the time-domain verification adds --------------------------------------------------
+
+
+THRUST_COLUMNS = {"surge": "tau_surge_n", "sway": "tau_sway_n", "yaw": "tau_yaw_nm"}
+"""The thrust command of each axis in ``timeseries.csv`` (before saturation)."""
+
+
+def _saturation_window(series, objective: str, axis: str, limit: float):
+    """First and last record time [s] at which an axis's thrust command is at or beyond its
+    limit in the first sample's time series; None when nothing is recorded or saturated."""
+    if series is None or THRUST_COLUMNS[axis] not in series:
+        return None
+    part = series[series["objective"] == objective]
+    if "sample" in part and len(part):
+        part = part[part["sample"] == part["sample"].min()]
+    t = part["time_s"].to_numpy(dtype=float)
+    hit = np.abs(part[THRUST_COLUMNS[axis]].to_numpy(dtype=float)) >= limit
+    return (float(t[hit][0]), float(t[hit][-1])) if hit.any() else None
+
+
+def _saturation_text(ctx: Context, table: pd.DataFrame, base: str) -> str:
+    """Which base-case loops saturate their thrust, for how long and when."""
+    saturated = [(o, a, float(r["saturation_time_s"])) for (o, c, a), r in table.iterrows()
+                 if c == base and float(r["saturation_time_s"]) > 0]
+    if not saturated:
+        return ""
+    case = ctx.case(base)
+    series = ctx.sweep.series(base) if case is not None else None
+    windows = {(o, a): _saturation_window(series, o, a, case.vehicle.thrust_limits[AXES.index(a)])
+               for o, a, _ in saturated} if case is not None else {}
+    parts = []
+    for o, a, total in saturated:
+        window = windows.get((o, a))
+        parts.append(f"{o} {a} for {_f(total)} s"
+                     + (f" at t = {_f(window[0])}–{_f(window[1])} s" if window else ""))
+    text = "; the thrust command reaches its limit, which the linear model does not include ("
+    text += ", ".join(parts) + ")"
+    if windows and all(windows.values()):
+        last = max(w[1] for w in windows.values())
+        step = case.initial_state[:3] != case.setpoint
+        text += (f", all at or before t = {_f(last)} s"
+                 + (" (the set-point step is at t = 0)" if step else ""))
+    elif windows:
+        text += " (the time series does not show when, for every loop)"
+    return text
 
 
 def _verification(doc: Document, ctx: Context) -> None:
@@ -1564,7 +1923,7 @@ def _verification(doc: Document, ctx: Context) -> None:
     base = sweep.base_case
     rows = []
     base_linear_ok = base_nonlinear_ok = base_total = 0
-    examples = []
+    examples, undefined = [], []
     for objective in sweep.objectives:
         goal = ctx.objective(objective)
         for axis in AXES:
@@ -1574,33 +1933,36 @@ def _verification(doc: Document, ctx: Context) -> None:
             lin = {k: float(r[f"linear_{k}"]) for k in ("rise_time_s", "settling_time_s",
                                                         "overshoot_pct", "gain_margin_db")}
             non = {k: float(r[k]) for k in ("rise_time_s", "settling_time_s", "overshoot_pct")}
-            lin_miss = goal.violations(lin) if goal else []
-            non_miss = goal.violations(non) if goal else []
-            base_total += 1
-            base_linear_ok += not lin_miss
-            base_nonlinear_ok += not non_miss
-            if non_miss and not lin_miss:
-                examples.append(f"{objective} {axis}: {', '.join(non_miss)}")
+            if goal is None:  # no bounds to meet: not counted either way
+                undefined.append(objective)
+                misses = "– (no objective definition)"
+            else:
+                lin_miss, non_miss = _misses(goal, lin), _misses(goal, non)
+                base_total += 1
+                base_linear_ok += not lin_miss
+                base_nonlinear_ok += not non_miss
+                if non_miss and not lin_miss:
+                    examples.append(f"{objective} {axis}: {', '.join(non_miss)}")
+                misses = "; ".join(non_miss) or "none"
             rows.append([objective, axis, _f(lin["rise_time_s"]), _f(non["rise_time_s"]),
                          _f(lin["settling_time_s"]), _f(non["settling_time_s"]),
                          _f(lin["overshoot_pct"]), _f(non["overshoot_pct"]),
-                         _f(r["saturation_time_s"]), "; ".join(non_miss) or "none"])
+                         _f(r["saturation_time_s"]), misses])
     doc.add(f"Base case `{base}`: the linear step response of each objective's gains against "
             "the nonlinear run under the current and noise (heading in degrees for yaw).")
     doc.table(["objective", "axis", "rise lin", "rise nonlin", "settling lin", "settling nonlin",
                "OS lin [%]", "OS nonlin [%]", "saturated [s]", "nonlinear misses"], rows)
+    if undefined:
+        doc.add(f"No bounds are known for {_join(sorted(set(undefined)))} (no "
+                "`configs/objectives/` file and not one of the paper's): those loops are not "
+                "counted below.")
     if base_total:
         text = (f"on the base case the gains meet every bound of their objective on the linear "
                 f"model on {base_linear_ok} of {base_total} objective × axis loops, and on "
                 f"{base_nonlinear_ok} in the nonlinear run")
         if examples:
             text += " (" + "; ".join(examples[:4]) + ")"
-        saturated = [f"{o} {a} {_f(r['saturation_time_s'])} s"
-                     for (o, c, a), r in table.iterrows()
-                     if c == base and float(r["saturation_time_s"]) > 0]
-        if saturated:
-            text += ("; the thrust saturates after the set-point step, which the linear model "
-                     "does not have (" + ", ".join(saturated) + ")")
+        text += _saturation_text(ctx, table, base)
         doc.find("Time-domain verification", "verification", text + ".")
     # Every case: bounds met, and the ratio of nonlinear to linear metrics.
     met_lin = met_non = total = 0
@@ -1615,17 +1977,27 @@ def _verification(doc: Document, ctx: Context) -> None:
         met_lin += not goal.violations(lin)
         met_non += not goal.violations(non)
         for k in ratios:
-            if lin[k] > 0 and math.isfinite(lin[k]):
-                ratios[k].append(non[k] / lin[k])
+            ratio = _ratio(non[k], lin[k])
+            if math.isfinite(ratio):  # a loop with no finite value on either side drops out
+                ratios[k].append(ratio)
     if total:
-        medians = {k: float(np.median(v)) if v else math.nan for k, v in ratios.items()}
+        medians = []
+        for k, label in (("rise_time_s", "rise"), ("settling_time_s", "settling"),
+                         ("overshoot_pct", "overshoot")):
+            values = ratios[k]
+            if not values:
+                medians.append(f"{label} n/a (no loop with both finite and a positive linear "
+                               "value)")
+                continue
+            medians.append(f"{label} × {_f(float(np.median(values)), 2)}"
+                           + ("" if len(values) == total else
+                              f" (over {len(values)} of the {total} loops; the others have no "
+                              "finite ratio)"))
         doc.find("Time-domain verification", "verification",
                  f"over all {total} case × objective × axis loops, {met_lin} meet their "
                  f"objective's step bounds (rise, settling, overshoot) on the linear model and "
-                 f"{met_non} in the nonlinear run; nonlinear/linear medians: rise × "
-                 f"{_f(medians['rise_time_s'], 2)}, settling × "
-                 f"{_f(medians['settling_time_s'], 2)}, overshoot × "
-                 f"{_f(medians['overshoot_pct'], 2)}.")
+                 f"{met_non} in the nonlinear run; nonlinear/linear medians: "
+                 + ", ".join(medians) + ".")
     unsettled = [(o, c, a) for (o, c, a), r in table.iterrows() if int(r["unsettled"]) > 0]
     diverged = [(o, c) for (o, c, a), r in table.iterrows()
                 if a == AXES[0] and int(r["diverged"]) > 0]
@@ -1639,15 +2011,27 @@ def _verification(doc: Document, ctx: Context) -> None:
                  f"every one of the {int(table['samples'].sum() / len(AXES))} nonlinear runs "
                  "stays finite (no divergence).")
     if unsettled:
-        band = []
+        band, settles, never = [], [], []
         for o, c, a in unsettled:
             r = table.loc[(o, c, a)]
             band.append(f"{c} {o} {a} (RMS error over the last 100 s "
                         f"{_f(r['rms_error_last_100s'])} {UNITS[a]})")
+            linear = float(r["linear_settling_time_s"])
+            (settles if math.isfinite(linear) else never).append(
+                f"{c} {o} {a}" + (f" in {_f(linear)} s" if math.isfinite(linear) else ""))
+        if not never:
+            linear = f"the linear model settles all of them ({_join(settles)})"
+        elif not settles:
+            linear = ("the linear model does not settle "
+                      + ("it" if len(never) == 1 else "them") + " either")
+        else:
+            linear = (f"the linear model settles {len(settles)} of them ({_join(settles)}) but "
+                      f"not {_join(never)}")
         doc.find("Time-domain verification", "verification",
-                 f"{len(unsettled)} loops never settle within the record by the paper's "
-                 "definition (error below 2 % of its peak): " + _join(band)
-                 + "; the linear model settles all of them.")
+                 f"{len(unsettled)} "
+                 + ("loop never settles" if len(unsettled) == 1 else "loops never settle")
+                 + " within the record by the paper's definition (error below 2 % of its "
+                 "peak): " + _join(band) + "; " + linear + ".")
     sens = ctx.sensitivity
     if sens is not None and "td_settling_time_s" in sens.table:
         axis = "surge" if "surge" in sens.axes else sens.axes[0]
@@ -1706,7 +2090,7 @@ def _others(doc: Document, ctx: Context) -> None:
                                    "nonlinear_rise_time_s", "linear_settling_time_s",
                                    "nonlinear_settling_time_s", "linear_overshoot_pct",
                                    "nonlinear_overshoot_pct", "nonlinear_misses") if c in frame]
-            doc.table(columns, [[_f(v) if not isinstance(v, str) else (v or "none")
+            doc.table(columns, [[_f(v) if not isinstance(v, str) else (_no_nan(v) or "none")
                                  for v in row] for row in frame[columns].itertuples(index=False)])
             plot = item.path / "plots" / "linear-vs-nonlinear.png"
             if plot.is_file():

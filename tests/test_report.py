@@ -69,24 +69,26 @@ def sweep_dir(configs, tmp_path_factory):
     return out
 
 
-def fake_sensitivity(folder, *, rise_slope=-1.0):
+def fake_sensitivity(folder, *, rise_slope=-1.0, axes=("surge", "yaw"), never_rises=False):
     """A sensitivity folder following the command's contract, with synthetic trends.
 
-    Surge: rise time falls with bandwidth (``rise_slope`` < 0) and ignores phase margin;
-    overshoot falls with phase margin; gain margin falls with bandwidth; settling has a valley
-    in bandwidth.
+    Surge: rise time falls with bandwidth (``rise_slope`` < 0) and ignores phase margin (or is
+    ``inf`` everywhere with ``never_rises``: an undefined trend); overshoot falls with phase
+    margin; gain margin falls with bandwidth; settling has a valley in bandwidth.
     """
     from bluerov_cli import analysis
 
     folder.mkdir(parents=True)
+    listed = ", ".join(f'"{axis}"' for axis in axes)
     (folder / "manifest.toml").write_text(
-        'command = "sensitivity"\nseed = 1\n[config]\naxes = ["surge", "yaw"]\n'
-        '[config.case]\nname = "1-30-0.1-fx-lv1"\n')
+        f'command = "sensitivity"\nseed = 1\n[config]\naxes = [{listed}]\n'
+        'linearisation = "still-water"\n[config.case]\nname = "1-30-0.1-fx-lv1"\n'
+        '[config.table6_rule]\nr2_min = 0.25\nr2_strong = 0.45\nturn_fraction = 0.2\n')
     rows = []
-    for axis in ("surge", "yaw"):
+    for axis in axes:
         for bw in np.geomspace(0.2, 2.0, 6):
             for pm in np.linspace(30.0, 70.0, 5):
-                rise = 2.0 + rise_slope * bw + 0.001 * np.sin(pm)
+                rise = np.inf if never_rises else 2.0 + rise_slope * bw + 0.001 * np.sin(pm)
                 rows.append({"axis": axis, "bandwidth_target_rad_s": bw,
                              "phase_margin_target_deg": pm, "designed": True, "reason": "",
                              "kp": 10 * bw**2, "ki": bw**3, "kd": 5 * bw, "n": 100 * bw,
@@ -99,13 +101,14 @@ def fake_sensitivity(folder, *, rise_slope=-1.0):
     frame.to_csv(folder / "sensitivity.csv", index=False)
     plots = folder / "plots"
     plots.mkdir()
-    for axis in ("surge", "yaw"):
+    for axis in axes:
         part = frame[frame["axis"] == axis]
         matrix = analysis.determination_matrix(part)
         matrix.reset_index().to_csv(folder / f"determination-{axis}.csv", index=False)
         analysis.compare_determination(matrix).to_csv(
             folder / f"determination-comparison-{axis}.csv", index=False)
-        analysis.table6(part).to_csv(folder / f"table6-{axis}.csv", index=False)
+        analysis.table6(part, r2_min=0.25, r2_strong=0.45).to_csv(
+            folder / f"table6-{axis}.csv", index=False)
         for metric in ("rise_time", "settling_time", "overshoot", "gain_margin"):
             (plots / f"sensitivity-{axis}-{metric}.png").write_bytes(tiny_png())
         for name in ("heatmap", "determination"):
@@ -256,3 +259,175 @@ def test_png_text_chunks_are_dropped_and_pixels_kept():
         struct.pack(">I", zlib.crc32(b"IEND") & 0xFFFFFFFF))
     assert report._strip_png_text(stripped) == stripped
     assert report._strip_png_text(b"not a png") == b"not a png"
+
+
+# --- review findings: nothing typed by hand, undefined values never counted or printed ------
+
+
+def _finding(built, topic, needle):
+    hits = [f for f in built.findings if f.topic == topic and needle in f.text]
+    assert len(hits) == 1, [f.text for f in built.findings if f.topic == topic]
+    return hits[0]
+
+
+def test_settings_come_from_the_manifests(tmp_path, configs):
+    built = _built(fake_sensitivity(tmp_path / "s"), configs=configs)
+    section = built.markdown.split("## Figures 9-12")[1].split("## Figure 13")[0]
+    # The folder's linearisation and Table 6 rule, not the defaults.
+    assert "linearised in still water" in section and "operating point" not in section
+    assert "R² is below 0.25" in section
+    assert "R² ≥ 0.45" in built.markdown.split("## Table 6")[1]
+    tables45 = built.markdown.split("## Tables 4-5")[1].split("## Figure 8")[0]
+    assert "(its `control.linearisation` is `operating-point`)" in tables45
+
+
+def test_trend_symbol_marks_undefined_trends():
+    from bluerov_cli.analysis import trend_symbol
+
+    x = np.linspace(0.0, 1.0, 9)
+    assert trend_symbol(x, np.full(9, np.inf), higher_is_better=False)[0] == "n/a"
+    assert trend_symbol(x[:3], x[:3], higher_is_better=False)[0] == "n/a"  # too few points
+    assert trend_symbol(np.ones(9), x, higher_is_better=False)[0] == "n/a"  # one value of x
+    assert trend_symbol(x, np.full(9, 3.0), higher_is_better=False)[0] == "0"  # no effect
+    for missing in ("?", "nan", "", "n/a", "None"):
+        assert report._symbol_class(missing) == report.UNDEFINED
+        assert report._same_direction(missing, "0") is None
+    assert report._same_direction("0", "0") is True
+    assert report._same_direction("++", "+") is True and report._same_direction("-", "+") is False
+
+
+def test_an_undefined_trend_is_not_counted_as_agreement(tmp_path, configs):
+    built = _built(fake_sensitivity(tmp_path / "s", never_rises=True), configs=configs)
+    # Rise time never reaches 90 %: both its trends are undefined, so Figure 9 (paper `++` and
+    # `0`) gets no verdict instead of half an agreement.
+    assert not [f for f in built.findings if f.topic == "Figure 9"]
+    figure9 = built.markdown.split("### Figure 9")[1].split("### Figure 10")[0]
+    assert "(`n/a`)" in figure9 and "not compared" in figure9
+    table6 = built.markdown.split("## Table 6")[1].split("## ")[0]
+    row = next(line for line in table6.splitlines() if line.startswith("| Rise time"))
+    assert row == "| Rise time | `n/a` | `++` | n/a | `n/a` | `n/a` | `0` | n/a | `n/a` |"
+    assert "of 6 entries point the same way as the paper's Table 6; 2 more are `n/a`" in table6
+
+
+def test_no_surge_axis_gives_no_verdicts_against_the_paper(tmp_path, configs):
+    built = _built(fake_sensitivity(tmp_path / "s", axes=("yaw",)), configs=configs)
+    topics = {f.topic for f in built.findings}
+    assert not topics & {"Figure 9", "Figure 10", "Figure 11", "Figure 12", "Figure 13"}
+    assert "has no surge axis" in built.markdown
+    assert "Not compared with the paper's Table 6" in built.markdown
+
+
+def test_figure13_nan_is_na_and_quoted_numbers_are_checked(tmp_path, configs):
+    folder = fake_sensitivity(tmp_path / "s")
+    matrix = pd.read_csv(folder / "determination-surge.csv", index_col="variable")
+    matrix.loc["Phase margin", "Overshoot"] = np.nan
+    matrix.reset_index().to_csv(folder / "determination-surge.csv", index=False)
+    built = _built(folder, configs=configs)
+    overshoot = _finding(built, "Figure 13", "Phase margin → Overshoot")
+    assert "Phase margin → Overshoot: ours n/a, paper 0.48 (n/a, not compared)" in \
+        overshoot.text
+    assert "(weaker)" not in overshoot.text.split(";")[0]
+    # The paper's text quotes 0.28 for settling vs phase margin; its matrix has 0.20.
+    settling = _finding(built, "Figure 13", "Phase margin → Settling time")
+    assert "quotes 0.28 for Phase margin → Settling time, its Figure 13 matrix 0.20" in \
+        settling.text
+    gain = _finding(built, "Figure 13", "Bandwidth → Gain margin")
+    assert "quotes" not in gain.text
+
+
+def _sweep_copy(sweep_dir, tmp_path, name="sweep"):
+    copy = tmp_path / name
+    shutil.copytree(sweep_dir, copy)
+    return copy, pd.read_csv(copy / "metrics.csv")
+
+
+def test_linear_settling_of_unsettled_loops_is_checked(sweep_dir, configs, tmp_path):
+    folder, metrics = _sweep_copy(sweep_dir, tmp_path)
+    ok = metrics["status"] == "ok"
+    metrics.loc[ok, "settling_time_s"] = metrics.loc[ok, "settling_time_s"].replace(np.inf, 5.0)
+    metrics["linear_settling_time_s"] = metrics["linear_settling_time_s"].replace(np.inf, 4.0)
+    first = (metrics["case"] == "1-45-0.1-fx-lv1") & (metrics["objective"] == "balanced") \
+        & (metrics["axis"] == "sway")
+    metrics.loc[first, "settling_time_s"] = np.inf
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    settled = _finding(_built(folder, configs=configs), "Time-domain verification",
+                       "never settle")
+    assert "1 loop never settles" in settled.text
+    assert "the linear model settles all of them (1-45-0.1-fx-lv1 balanced sway in" in \
+        settled.text
+
+    second = (metrics["case"] == "1-45-0.1-tn-lv1") & (metrics["objective"] == "rapid") \
+        & (metrics["axis"] == "surge")
+    metrics.loc[second, "settling_time_s"] = np.inf
+    metrics.loc[second, "linear_settling_time_s"] = np.inf
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    mixed = _finding(_built(folder, configs=configs), "Time-domain verification", "never settle")
+    assert "settles all" not in mixed.text
+    assert "the linear model settles 1 of them (1-45-0.1-fx-lv1 balanced sway in" in mixed.text
+    assert "but not 1-45-0.1-tn-lv1 rapid surge" in mixed.text
+
+
+def test_an_unstable_paper_loop_at_45_degrees_withholds_the_conclusion(sweep_dir, configs,
+                                                                       tmp_path):
+    clean = _built(sweep_dir, configs=configs)
+    stable = _finding(clean, "Figures 14-15", "surge loops at 45° are stable")
+    assert "the paper's own gains are stable on our 45° surge plant too" in stable.text
+    assert "So, with every loop checked here stable" in stable.text
+
+    # Paper gains with a huge surge Kp: unstable on every plant.
+    shaky = tmp_path / "configs"
+    shutil.copytree(configs, shaky)
+    path = shaky / "gains" / "paper-balanced.toml"
+    path.write_text(path.read_text().replace("kp = 3.4619", "kp = 3.4619e6", 1))
+    built = _built(sweep_dir, configs=shaky)
+    flipped = _finding(built, "Figures 14-15", "surge loops at 45° are stable")
+    assert flipped.verdict == "partly agrees"
+    assert "the paper's own paper-balanced gains are unstable on our 45° surge plant" in \
+        flipped.text
+    assert "stable on our 45° surge plant too" not in flipped.text
+    assert "not a property of the model" not in flipped.text
+
+
+def test_nan_and_inf_are_never_printed_as_nan(sweep_dir, configs, tmp_path):
+    assert all(np.isnan(report._ratio(a, b)) for a, b in
+               ((1.0, 0.0), (np.nan, 2.0), (1.0, np.inf), (np.inf, 2.0), (1.0, -1.0)))
+    assert report._ratio(3.0, 2.0) == 1.5
+    folder, metrics = _sweep_copy(sweep_dir, tmp_path)
+    # One loop without linear metrics, one without nonlinear ones: medians use the rest.
+    base = metrics["case"] == "1-30-0.1-fx-lv1"
+    lin = base & (metrics["objective"] == "balanced") & (metrics["axis"] == "surge")
+    non = base & (metrics["objective"] == "rapid") & (metrics["axis"] == "sway")
+    for column in ("linear_rise_time_s", "linear_settling_time_s", "linear_overshoot_pct"):
+        metrics.loc[lin, column] = np.nan
+    for column in ("rise_time_s", "settling_time_s", "overshoot_pct"):
+        metrics.loc[non, column] = np.nan
+    # The cv case of Figures 14-15 with a base-case settling time of zero.
+    cv = metrics[base & (metrics["objective"] == "rapid")].copy()
+    cv["case"] = "1-30-0.15-fx-lv1"
+    cv["scenario"] += 1000
+    metrics = pd.concat([metrics, cv], ignore_index=True)
+    metrics.loc[base & (metrics["objective"] == "rapid") & (metrics["axis"] == "sway"),
+                "linear_settling_time_s"] = 0.0
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    built = _built(folder, configs=configs)
+    assert not re.search(r"\bnan\b", built.markdown, re.IGNORECASE)
+    medians = _finding(built, "Time-domain verification", "nonlinear/linear medians")
+    for label in ("rise", "settling", "overshoot"):
+        assert re.search(rf"{label} × \d", medians.text), medians.text
+    assert "loops; the others have no finite ratio" in medians.text
+    # No ratio to a zero settling time, and no verdict from two undefined comparisons.
+    assert not [f for f in built.findings if "settling time of 1-30-0.15-fx-lv1" in f.text]
+    claim = next(line for line in built.markdown.splitlines()
+                 if "rapid sway settling time of 1-30-0.15-fx-lv1" in line)
+    assert claim.startswith("No verdict:") and "× the base case's" not in claim
+    assert "the base case's 0 s), nonlinear n/a (base case n/a)" in claim
+
+
+def test_loops_without_an_objective_are_not_counted(sweep_dir, configs, tmp_path):
+    folder, metrics = _sweep_copy(sweep_dir, tmp_path)
+    metrics["objective"] = metrics["objective"].replace("rapid", "mystery")
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    built = _built(folder, configs=configs)
+    base = _finding(built, "Time-domain verification", "on the base case the gains meet")
+    assert "of 3 objective × axis loops" in base.text
+    assert "No bounds are known for mystery" in built.markdown
