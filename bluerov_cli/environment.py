@@ -125,9 +125,14 @@ def _current_velocity():
 
 
 def scenario_streams(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """Current and noise generators of scenario ``index`` of a run seeded with ``seed``."""
-    current, noise = np.random.SeedSequence(seed, spawn_key=(index,)).spawn(2)
-    return np.random.default_rng(current), np.random.default_rng(noise)
+    """Current and noise generators of scenario ``index`` of a run seeded with ``seed``.
+
+    They are the children ``(index, 0)`` and ``(index, 1)`` of the scenario's stream
+    ``SeedSequence(seed, spawn_key=(index,))``, built directly (``spawn`` would give the same
+    sequences, at the cost of building the parent too).
+    """
+    return tuple(np.random.Generator(np.random.PCG64(
+        np.random.SeedSequence(seed, spawn_key=(index, child)))) for child in (0, 1))
 
 
 class BatchEnvironment:

@@ -94,3 +94,15 @@ def test_identical_scenarios_on_different_streams_differ(noisy_batch):
     twins = [noisy_batch[0], replace(noisy_batch[0], index=99)]
     result = simulate(twins)
     assert not np.array_equal(result.data[:, :, 0], result.data[:, :, 1])
+
+
+def test_scenario_streams_are_the_spawned_children_of_the_scenario_stream():
+    """DESIGN §3: scenario k draws from SeedSequence(seed, spawn_key=(k,)); its current and
+    noise streams are that sequence's two spawned children."""
+    from bluerov_cli.environment import scenario_streams
+
+    for seed, k in [(1, 0), (7, 12), (123456, 4095)]:
+        expected = [np.random.default_rng(child).standard_normal(5)
+                    for child in np.random.SeedSequence(seed, spawn_key=(k,)).spawn(2)]
+        got = [rng.standard_normal(5) for rng in scenario_streams(seed, k)]
+        np.testing.assert_array_equal(got, expected)
