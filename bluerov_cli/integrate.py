@@ -146,6 +146,11 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
         progress: Callable[[int], None] | None = None) -> RK4Result:
     """Integrate ``x' = f(t, x, inputs(k))`` with classical RK4 and a fixed step.
 
+    A vector field with a compiled ``rk4_steps`` (and inputs with a ``block`` of the packed
+    inputs of the coming steps) takes runs of steps up to the next record, divergence check or
+    progress report itself; any step in which a kink is crossed is taken here, split at the
+    crossing. Either way the operations are the same, and so are the results, bit for bit.
+
     Parameters
     ----------
     f : callable
@@ -183,7 +188,7 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
         check_every = recorder.every
     report_every = max(1, n_steps // 100)
     side = None if kinks is None else kinks.values(x, None) > 0
-    runs = _compiled_runs(f, inputs, kinks)
+    compiled_runs = _takes_compiled_runs(f, inputs, kinks)
     boundaries = [every for every in (check_every, report_every) if every]
     if recorder is not None:
         boundaries.append(recorder.every)
@@ -191,16 +196,16 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
     with np.errstate(invalid="ignore", over="ignore"):
         done = 0
         while done < n_steps:
-            if runs is not None:
-                # Compiled steps up to the next record, check or report; a step that crosses
-                # a kink is left to the split below.
+            one_step = not compiled_runs
+            if compiled_runs:
+                # Compiled steps up to the next record, check or report (or the end of the
+                # block of inputs); a step that crosses a kink is left to the split below.
                 upto = min([n_steps] + [(done // every + 1) * every for every in boundaries])
                 block = inputs.block(done)[:upto - done]
-                done += f.rk4_steps(x, block, dt, side, x_next)
-                stepped = done == upto
-            else:
-                stepped = False
-            if not stepped:
+                taken = f.rk4_steps(x, block, dt, side, x_next)
+                done += taken
+                one_step = taken < len(block)
+            if one_step:
                 t = t0 + done * dt
                 u = None if inputs is None else inputs(done)
                 stepper.step(f, t, x, u, dt, x_next)
@@ -218,14 +223,11 @@ def rk4(f: Callable, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
     return RK4Result(state=x, diverged_at=diverged_at)
 
 
-def _compiled_runs(f, inputs, kinks):
+def _takes_compiled_runs(f, inputs, kinks) -> bool:
     """Whether ``f`` takes runs of steps itself: a compiled ``rk4_steps``, inputs that come in
     blocks, and kinks (if any) that its runs detect."""
-    if not getattr(f, "compiled", False) or not hasattr(inputs, "block"):
-        return None
-    if kinks is not None and kinks.detected_by is not f:
-        return None
-    return True
+    return (getattr(f, "compiled", False) and hasattr(inputs, "block")
+            and (kinks is None or kinks.detected_by is f))
 
 
 def _split_kinked_steps(kinks, t, x, x_next, u, dt, side_before):

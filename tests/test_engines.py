@@ -77,7 +77,7 @@ def test_compiled_runs_equal_the_step_by_step_path(base_case, monkeypatch, n_ste
         field.rk4_steps = lambda *args: runs.append(compiled_runs(*args)) or runs[-1]
         with monkeypatch.context() as patch:
             if not compiled:
-                patch.setattr(integrate, "_compiled_runs", lambda *args: None)
+                patch.setattr(integrate, "_takes_compiled_runs", lambda *args: False)
             outcome = integrate.rk4(field, x0, t0=0.0, dt=0.01, n_steps=n_steps,
                                     inputs=environment, recorder=recorder, kinks=field.kinks(),
                                     check_every=check_every, progress=calls.append)
