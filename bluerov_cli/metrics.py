@@ -388,16 +388,28 @@ SEGMENT_POINTS_MAX = 20001
 """Cap of the samples of one uniform piece of the record."""
 
 
-def _step_time_grids(closed_loop, final, crossover):
+def _step_modes(closed_loop):
+    """Closed-loop poles ``p_i`` and the residues ``c_i`` of ``T(s)/s`` at them: the unit step
+    response is ``y(t) = T(0) + sum_i c_i exp(p_i t)`` (residues are not finite where poles
+    repeat)."""
+    num = np.asarray(closed_loop.num[0][0], dtype=float)
+    den = np.asarray(closed_loop.den[0][0], dtype=float)
+    poles = np.roots(den)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        residues = np.polyval(num, poles) / (poles * np.polyval(np.polyder(den), poles))
+    return poles, residues
+
+
+def _step_time_grids(modes, final, crossover):
     """Automatic sample times [s] of a stable closed loop's unit step response.
 
     The step response is ``y(t) = y_final + sum_i c_i exp(p_i t)``, ``c_i`` the residue of
-    ``T(s)/s`` at the closed-loop pole ``p_i``. Mode ``i`` shows until ``|c_i| exp(Re p_i t)``
-    falls below its share of a tenth of the 2 % settling band; the record ends
-    ``T_FINAL_MARGIN`` times after the last mode stops showing (capped at
-    ``T_FINAL_CAP_RAD/w_c``), so the settling time lies inside it. Slow poles whose residue is
-    negligible (near-cancellations by the PID zero) do not lengthen it. Repeated poles, whose
-    residues are undefined, count with unit residue and twice the time.
+    ``T(s)/s`` at the closed-loop pole ``p_i`` (``modes = (p, c)`` from :func:`_step_modes`).
+    Mode ``i`` shows until ``|c_i| exp(Re p_i t)`` falls below its share of a tenth of the 2 %
+    settling band; the record ends ``T_FINAL_MARGIN`` times after the last mode stops showing
+    (capped at ``T_FINAL_CAP_RAD/w_c``), so the settling time lies inside it. Slow poles whose
+    residue is negligible (near-cancellations by the PID zero) do not lengthen it. Repeated
+    poles, whose residues are undefined, count with unit residue and twice the time.
 
     The record is cut into pieces, each sampled uniformly: finely over the first ``20/w_c``,
     then with the ``dt`` of the fastest mode still showing, so that a slow tail does not cost
@@ -409,11 +421,7 @@ def _step_time_grids(closed_loop, final, crossover):
         ``(t_start, grid)``: a uniform grid from 0 of which the samples after ``t_start`` are
         kept.
     """
-    num = np.asarray(closed_loop.num[0][0], dtype=float)
-    den = np.asarray(closed_loop.den[0][0], dtype=float)
-    poles = np.roots(den)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        residues = np.polyval(num, poles) / (poles * np.polyval(np.polyder(den), poles))
+    poles, residues = modes
     decay = -poles.real
     share = SETTLED_FRACTION_OF_BAND * SETTLING_FRACTION * abs(final) / max(len(poles), 1)
     factor = 1.0
@@ -429,11 +437,11 @@ def _step_time_grids(closed_loop, final, crossover):
                   T_FINAL_CAP_RAD / reference)
     # (until when, how fine): the rise window, then each visible mode for as long as it shows.
     rise_window = 20.0 / reference
-    modes = [(T_FINAL_MARGIN * t, abs(p))
-             for t, p in zip(shows_until[visible], poles[visible], strict=True)]
+    showing = [(T_FINAL_MARGIN * t, abs(p))
+               for t, p in zip(shows_until[visible], poles[visible], strict=True)]
     needs = [(rise_window, 1.0 / (SAMPLES_PER_RADIAN * reference))]
-    needs += [(min(t, rise_window), 1.0 / (SAMPLES_PER_RADIAN * w)) for t, w in modes]
-    needs += [(t, 1.0 / (TAIL_SAMPLES_PER_RADIAN * w)) for t, w in modes]
+    needs += [(min(t, rise_window), 1.0 / (SAMPLES_PER_RADIAN * w)) for t, w in showing]
+    needs += [(t, 1.0 / (TAIL_SAMPLES_PER_RADIAN * w)) for t, w in showing]
     ends = sorted({min(t, t_final) for t, _ in needs} | {t_final})
     segments = []  # [start, end, dt]; a piece less than twice as coarse joins the one before
     start = 0.0
@@ -459,7 +467,7 @@ MODAL_CHECK_TOL = 1e-9
 """... and while the sum reproduces ``y(0) = T(inf)`` to ``1e-9 (|y_final| + sum |c_i|)``."""
 
 
-def _modal_step(closed_loop, final):
+def _modal_step(closed_loop, final, modes=None):
     """Poles ``p_i`` and residues ``c_i`` of a stable closed loop's unit step response
     ``y(t) = y_final + sum_i c_i exp(p_i t)`` (the partial fractions of ``T(s)/s``, also for a
     biproper ``T``), or None when the poles are (nearly) repeated and the sum would be
@@ -469,17 +477,14 @@ def _modal_step(closed_loop, final):
     discretises a held input exactly), and much cheaper than discretising the state space on
     every grid; the latter remains the fallback.
     """
-    num = np.asarray(closed_loop.num[0][0], dtype=float)
-    den = np.asarray(closed_loop.den[0][0], dtype=float)
-    poles = np.roots(den)
+    poles, residues = _step_modes(closed_loop) if modes is None else modes
     if poles.size == 0 or not np.isfinite(final) or final == 0.0:
         return None
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        residues = np.polyval(num, poles) / (poles * np.polyval(np.polyder(den), poles))
     size = np.sum(np.abs(residues))
     if not (np.isfinite(size) and size <= MODAL_RESIDUE_MAX * abs(final)):
         return None
-    initial = num[0] / den[0] if num.size == den.size else 0.0  # y(0+) = T(inf)
+    num, den = closed_loop.num[0][0], closed_loop.den[0][0]
+    initial = num[0] / den[0] if len(num) == len(den) else 0.0  # y(0+) = T(inf)
     if abs(final + np.sum(residues).real - initial) > MODAL_CHECK_TOL * (abs(final) + size):
         return None
     return poles, residues
@@ -496,7 +501,8 @@ def _closed_loop_step_metrics(loop, margins, *, t_final=None, n_points=None):
         return out
     closed_loop = control.feedback(_as_siso_tf(loop), 1)
     final = float(np.real(closed_loop.dcgain()))
-    grids = _step_time_grids(closed_loop, final, margins["crossover_rad_s"])
+    modes = _step_modes(closed_loop)
+    grids = _step_time_grids(modes, final, margins["crossover_rad_s"])
     if t_final is not None or n_points is not None:
         t_final = grids[-1][1][-1] if t_final is None else float(t_final)
         if n_points is None:
@@ -511,7 +517,7 @@ def _closed_loop_step_metrics(loop, margins, *, t_final=None, n_points=None):
     # python-control needs equal steps: one response per piece, each exact at its samples
     # (the discretisation of a constant input is exact), joined where the pieces meet.
     t_parts, y_parts = [], []
-    modal = _modal_step(closed_loop, final)
+    modal = _modal_step(closed_loop, final, modes)
     for begin, grid in grids:
         if modal is not None:
             poles, residues = modal
