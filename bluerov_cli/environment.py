@@ -195,17 +195,18 @@ class BatchEnvironment:
 
     def __call__(self, step: int) -> StepInputs:
         """Inputs held over step ``step`` (from ``t = step dt``); steps are taken in order."""
-        start = step - step % self.block_steps
-        if start != self._block_start:
-            self._fill_block(start)
-        return self._inputs[step - start]
+        return self._inputs[self._position(step)]
 
     def block(self, step: int) -> np.ndarray:
         """Packed inputs (m, 5, n) of steps ``step`` to the end of its block of draws."""
+        return self._packed[self._position(step):]
+
+    def _position(self, step: int) -> int:
+        """Row of step ``step`` in the block of draws, filling that block first if needed."""
         start = step - step % self.block_steps
         if start != self._block_start:
             self._fill_block(start)
-        return self._packed[step - start:]
+        return step - start
 
     def _fill_block(self, start: int) -> None:
         b, n = self.block_steps, len(self.currents)
