@@ -151,7 +151,6 @@ def run_chunk(items) -> tuple[str, str | None]:
         sc = item.scenario
         groups.setdefault((sc.duration_s, sc.dt_s, sc.record_interval_s), []).append(position)
     frames, series_parts = [], []
-    source_row = np.empty(len(AXES) * len(items), dtype=int)  # metrics row -> row of `frames`
     keep_any = any(item.keep_timeseries for item in items)
     linear_cache: dict = {}
     for positions in groups.values():
@@ -160,10 +159,6 @@ def run_chunk(items) -> tuple[str, str | None]:
         result = simulate([item.scenario for item in group], signals=signals)
         frame = metrics_frame(result, labels=[item.labels for item in group],
                               axis_labels=[linear_columns(item, linear_cache) for item in group])
-        offset = sum(len(f) for f in frames)
-        for k, p in enumerate(positions):  # one row per axis, axes in order
-            for a in range(len(AXES)):
-                source_row[len(AXES) * p + a] = offset + len(AXES) * k + a
         frames.append(frame)
         for k, item in enumerate(group):
             if item.keep_timeseries:
@@ -171,7 +166,10 @@ def run_chunk(items) -> tuple[str, str | None]:
                 series.insert(1, "objective", item.labels["objective"])
                 series_parts.append((item.scenario.index, series))
     metrics = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
-    metrics_text = _csv(metrics.iloc[source_row])
+    # The frames hold the items group by group, one row per axis; put them in item order.
+    grouped = np.argsort([p for positions in groups.values() for p in positions])
+    rows = (len(AXES) * grouped[:, None] + np.arange(len(AXES))).ravel()
+    metrics_text = _csv(metrics.iloc[rows])
     series_parts.sort(key=lambda part: part[0])  # scenario order, whatever the grouping
     series_text = (_csv(pd.concat([s for _, s in series_parts], ignore_index=True))
                    if series_parts else None)
