@@ -1,103 +1,234 @@
-"""The compiled engine: :func:`bluerov_cli.dynamics.vector_field` compiled by numba.
+"""The compiled engine: the physics of :mod:`bluerov_cli.dynamics` compiled by numba.
 
 Imported only when numba is installed and the ``numba`` engine is in use. It compiles the one
-copy of the physics in :mod:`bluerov_cli.dynamics` (not a second one): its helpers are
-registered as jit-able, the field is compiled inline, and the batch kernels loop over the
-scenarios. Compiled code is cached on disk by numba, so only the first run pays for compiling.
+copy of the physics, :func:`bluerov_cli.dynamics.closed_loop_rates` (not a second one), for the
+numbers of one scenario, and the kernels below loop over the scenarios with it. LLVM vectorises
+those loops, four scenarios per AVX2 instruction, because
+
+* the rates keep a scenario's numbers in registers (tuples, no arrays of their own);
+* cos and sin are a polynomial (:func:`cos_sin`) instead of calls into the C library;
+* the kernels are compiled with their array arguments declared not to overlap
+  (:class:`NoAliasCompiler`), which their callers guarantee.
+
+The vector lanes and the scalar remainder of a loop perform the same IEEE operations (no
+fast-math, so no fused multiply-adds), so a scenario gives the same bits wherever it falls in a
+batch. Compiled code is cached on disk by numba, so only the first run pays for compiling.
 """
+
+import math
 
 import numpy as np
 from numba import njit
-from numba.extending import register_jitable
+from numba.core.compiler import CompilerBase, DefaultPassBuilder
+from numba.core.compiler_machinery import FunctionPass, register_pass
+from numba.core.typed_passes import NopythonTypeInference
+from numba.extending import overload, register_jitable
 
 from bluerov_cli import dynamics, environment, pid
-from bluerov_cli.dynamics import N_INPUTS, N_STATES, TAU_F
+from bluerov_cli.dynamics import TAU_F
+
+TAU_F0 = TAU_F.start
+
+
+@register_pass(mutates_CFG=False, analysis_only=True)
+class _ArgumentsDoNotAlias(FunctionPass):
+    """Declare the array arguments of the kernel being compiled not to overlap (LLVM
+    ``noalias``): without it, LLVM would need a run-time overlap check for every pair of state
+    rows, more than it allows, and would leave the loop over scenarios scalar."""
+
+    _name = "bluerov_arguments_do_not_alias"
+
+    def __init__(self):
+        FunctionPass.__init__(self)
+
+    def run_pass(self, state):
+        state.flags.noalias = True
+        return False
+
+
+class NoAliasCompiler(CompilerBase):
+    """numba's nopython pipeline, with the kernel's array arguments declared not to overlap.
+
+    A kernel compiled with it must never be given two arrays that share memory.
+    """
+
+    def define_pipelines(self):
+        pipeline = DefaultPassBuilder.define_nopython_pipeline(self.state)
+        pipeline.add_pass_after(_ArgumentsDoNotAlias, NopythonTypeInference)
+        pipeline.finalize()
+        return [pipeline]
+
+
+# pi/2 in three parts of 33, 33 and 53 bits (fdlibm e_rem_pio2.c: pio2_1, pio2_2, pio2_3): for
+# |n| < 2^20 the products n * part are exact, so the reduction loses nothing to rounding.
+PIO2_1 = 1.57079632673412561417e+00
+PIO2_2 = 6.07710050630396597660e-11
+PIO2_3 = 2.02226624871116645580e-21
+# Minimax polynomials of sin and cos on [-pi/4, pi/4] (fdlibm k_sin.c and k_cos.c).
+S1, S2, S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+S4, S5, S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+C1, C2, C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+
+@register_jitable(inline="always")
+def cos_sin(angle):
+    """``(cos angle, sin angle)`` of a number, within 2 ulp of the C library for
+    ``|angle| < 1.6e6`` rad (``2^20 pi/2``), NaN for infinite or NaN angles.
+
+    Arithmetic and comparisons only, so that a loop over scenarios that calls it vectorises:
+    the angle is reduced by the nearest multiple ``n`` of pi/2 (Cody-Waite, three parts), the
+    polynomials are evaluated on the remainder, and the quadrant ``n mod 4`` picks their signs.
+    """
+    n = np.rint(angle * (2.0 / math.pi))
+    r = ((angle - n * PIO2_1) - n * PIO2_2) - n * PIO2_3
+    z = r * r
+    sin_r = r + (z * r) * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))))
+    half_z = 0.5 * z
+    w = 1.0 - half_z
+    cos_r = w + (((1.0 - w) - half_z)
+                 + z * (z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))))))
+    quadrant = n - 4.0 * np.floor(n * 0.25)  # exact: 0, 1, 2 or 3
+    if quadrant == 0.0:
+        return cos_r, sin_r
+    if quadrant == 1.0:
+        return -sin_r, cos_r
+    if quadrant == 2.0:
+        return -cos_r, -sin_r
+    return sin_r, -cos_r
+
+
+@overload(dynamics.heading_cos_sin)
+def _heading_cos_sin(psi):
+    def polynomial(psi):
+        return cos_sin(psi)
+
+    return polynomial
+
+
+@overload(dynamics.saturate)
+def _saturate(value, limit):
+    def clip(value, limit):
+        # NaN fails both comparisons and comes back, as from NumPy's minimum and maximum.
+        if value > limit:
+            return limit
+        if value < -limit:
+            return -limit
+        return value
+
+    return clip
+
 
 register_jitable(pid.pid_step)
 register_jitable(dynamics.wrap_angle)
-column = njit(cache=True, inline="always")(dynamics.vector_field)
-
-TAU_F0 = TAU_F.start
+rates = register_jitable(inline="always")(dynamics.closed_loop_rates)
 current_velocity = njit(cache=True)(environment.current_velocity)
 
 
-@njit(cache=True)
-def batch_field(x, u, p_t, out):
-    """``vector_field`` of every column of ``x`` (15, n); ``p_t`` is the packed parameters
-    transposed to (n, 31)."""
-    xl = np.empty(N_STATES)
-    ul = np.empty(N_INPUTS)
-    dl = np.empty(N_STATES)
-    for k in range(x.shape[1]):
-        for i in range(N_STATES):
-            xl[i] = x[i, k]
-        for i in range(N_INPUTS):
-            ul[i] = u[i, k]
-        column(xl, ul, p_t[k], dl)
-        for i in range(N_STATES):
-            out[i, k] = dl[i]
+@register_jitable(inline="always")
+def _state(a, k):
+    """Column ``k`` of a (15, n) state array, as a tuple."""
+    return (a[0, k], a[1, k], a[2, k], a[3, k], a[4, k], a[5, k], a[6, k], a[7, k], a[8, k],
+            a[9, k], a[10, k], a[11, k], a[12, k], a[13, k], a[14, k])
 
 
-@njit(cache=True, inline="always")
-def _step_column(x, u, k, p, h, out, xl, ul, stage, k1, k2, k3, k4):
-    """One classical RK4 step of column ``k`` of ``x`` into column ``k`` of ``out``.
+@register_jitable(inline="always")
+def _inputs(a, k):
+    """Column ``k`` of a (5, n) packed-inputs array, as a tuple."""
+    return (a[0, k], a[1, k], a[2, k], a[3, k], a[4, k])
 
-    The operations and their order are those of :func:`bluerov_cli.integrate.rk4`'s NumPy step.
+
+@register_jitable(inline="always")
+def _parameters(a, k):
+    """Column ``k`` of a (31, n) packed-parameters array, as a tuple."""
+    return (a[0, k], a[1, k], a[2, k], a[3, k], a[4, k], a[5, k], a[6, k], a[7, k], a[8, k],
+            a[9, k], a[10, k], a[11, k], a[12, k], a[13, k], a[14, k], a[15, k], a[16, k],
+            a[17, k], a[18, k], a[19, k], a[20, k], a[21, k], a[22, k], a[23, k], a[24, k],
+            a[25, k], a[26, k], a[27, k], a[28, k], a[29, k], a[30, k])
+
+
+@register_jitable(inline="always")
+def _store(out, k, v):
+    """Write the 15 numbers ``v`` into column ``k`` of ``out``."""
+    out[0, k], out[1, k], out[2, k], out[3, k], out[4, k] = v[0], v[1], v[2], v[3], v[4]
+    out[5, k], out[6, k], out[7, k], out[8, k], out[9, k] = v[5], v[6], v[7], v[8], v[9]
+    out[10, k], out[11, k], out[12, k], out[13, k], out[14, k] = v[10], v[11], v[12], v[13], v[14]
+
+
+@register_jitable(inline="always")
+def _stage(x, rate, h):
+    """``rate h + x`` of 15 numbers: the state at an inner stage of RK4."""
+    return (rate[0] * h + x[0], rate[1] * h + x[1], rate[2] * h + x[2], rate[3] * h + x[3],
+            rate[4] * h + x[4], rate[5] * h + x[5], rate[6] * h + x[6], rate[7] * h + x[7],
+            rate[8] * h + x[8], rate[9] * h + x[9], rate[10] * h + x[10],
+            rate[11] * h + x[11], rate[12] * h + x[12], rate[13] * h + x[13],
+            rate[14] * h + x[14])
+
+
+@register_jitable(inline="always")
+def _rk4_column(x, u, p, h):
+    """One classical RK4 step of one scenario's state ``x`` (15 numbers).
+
+    The operations and their order are those of :func:`bluerov_cli.integrate.rk4`'s NumPy
+    step: ``x + ((k1 + k4) + (k2 + k3) 2) h/6``.
     """
-    half = 0.5 * h
     sixth = h / 6.0
-    for i in range(N_STATES):
-        xl[i] = x[i, k]
-    for i in range(N_INPUTS):
-        ul[i] = u[i, k]
-    column(xl, ul, p, k1)
-    for i in range(N_STATES):
-        stage[i] = k1[i] * half + xl[i]
-    column(stage, ul, p, k2)
-    for i in range(N_STATES):
-        stage[i] = k2[i] * half + xl[i]
-    column(stage, ul, p, k3)
-    for i in range(N_STATES):
-        stage[i] = k3[i] * h + xl[i]
-    column(stage, ul, p, k4)
-    for i in range(N_STATES):
-        out[i, k] = xl[i] + ((k1[i] + k4[i]) + (k2[i] + k3[i]) * 2.0) * sixth
+    k1 = rates(x, u, p)
+    k2 = rates(_stage(x, k1, 0.5 * h), u, p)
+    k3 = rates(_stage(x, k2, 0.5 * h), u, p)
+    k4 = rates(_stage(x, k3, h), u, p)
+    return (_combine(x, k1, k2, k3, k4, sixth, 0), _combine(x, k1, k2, k3, k4, sixth, 1),
+            _combine(x, k1, k2, k3, k4, sixth, 2), _combine(x, k1, k2, k3, k4, sixth, 3),
+            _combine(x, k1, k2, k3, k4, sixth, 4), _combine(x, k1, k2, k3, k4, sixth, 5),
+            _combine(x, k1, k2, k3, k4, sixth, 6), _combine(x, k1, k2, k3, k4, sixth, 7),
+            _combine(x, k1, k2, k3, k4, sixth, 8), _combine(x, k1, k2, k3, k4, sixth, 9),
+            _combine(x, k1, k2, k3, k4, sixth, 10), _combine(x, k1, k2, k3, k4, sixth, 11),
+            _combine(x, k1, k2, k3, k4, sixth, 12), _combine(x, k1, k2, k3, k4, sixth, 13),
+            _combine(x, k1, k2, k3, k4, sixth, 14))
 
 
-@njit(cache=True)
-def rk4_step(x, u, p_t, h, out):
-    """One classical RK4 step of every column of ``x`` into ``out``."""
-    xl, ul, stage = np.empty(N_STATES), np.empty(N_INPUTS), np.empty(N_STATES)
-    k1, k2, k3, k4 = (np.empty(N_STATES), np.empty(N_STATES), np.empty(N_STATES),
-                      np.empty(N_STATES))
+@register_jitable(inline="always")
+def _combine(x, k1, k2, k3, k4, sixth, i):
+    """Row ``i`` of the RK4 update ``x + ((k1 + k4) + (k2 + k3) 2) h/6``."""
+    return x[i] + ((k1[i] + k4[i]) + (k2[i] + k3[i]) * 2.0) * sixth
+
+
+@njit(cache=True, pipeline_class=NoAliasCompiler)
+def batch_field(x, u, p, out):
+    """``closed_loop_rates`` of every column of ``x`` (15, n) into ``out``, with the inputs ``u``
+    (5, n) and the packed parameters ``p`` (31, n); no two of them may share memory."""
     for k in range(x.shape[1]):
-        _step_column(x, u, k, p_t[k], h, out, xl, ul, stage, k1, k2, k3, k4)
+        _store(out, k, rates(_state(x, k), _inputs(u, k), _parameters(p, k)))
+
+
+@njit(cache=True, pipeline_class=NoAliasCompiler)
+def rk4_step(x, u, p, h, out):
+    """One classical RK4 step of every column of ``x`` into ``out``; no two of the arrays may
+    share memory."""
+    for k in range(x.shape[1]):
+        _store(out, k, _rk4_column(_state(x, k), _inputs(u, k), _parameters(p, k), h))
 
 
 @njit(cache=True)
-def rk4_steps(x, u_steps, p_t, h, side, check_side, limits, work):
+def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
     """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x``.
 
     Step ``j`` holds the inputs ``u_steps[j]`` (5, n). With ``check_side``, the run stops
     before the first step in which any column's thrust crosses its saturation limit ``limits``
     (3, n): ``side`` (3, n) holds ``|tau_f| - limit > 0`` before the run, the switching
     functions of :meth:`bluerov_cli.dynamics.ClosedLoop.saturation_margin`, so that the caller
-    can take that step split at the kink. ``work`` is a scratch array like ``x``.
+    can take that step split at the kink. ``work`` is a scratch array like ``x``; no two of
+    ``x``, ``u_steps``, ``p`` and ``work`` may share memory.
 
     Returns
     -------
     int
         Steps taken; ``x`` holds the state after them.
     """
-    xl, ul, stage = np.empty(N_STATES), np.empty(N_INPUTS), np.empty(N_STATES)
-    k1, k2, k3, k4 = (np.empty(N_STATES), np.empty(N_STATES), np.empty(N_STATES),
-                      np.empty(N_STATES))
     current, following = x, work
     taken = 0
     for j in range(u_steps.shape[0]):
-        u = u_steps[j]
-        for k in range(x.shape[1]):
-            _step_column(current, u, k, p_t[k], h, following, xl, ul, stage, k1, k2, k3, k4)
+        rk4_step(current, u_steps[j], p, h, following)
         if check_side:  # row by row, in a loop the compiler vectorises
             changed = 0
             for i in range(3):

@@ -3,11 +3,12 @@
 State layout ``(N_STATES, n_scenarios)``; one column per scenario, so that
 ``x, y, psi = state[ETA]`` works on a whole batch.
 
-The physics is written once, in :func:`vector_field`, with arithmetic and NumPy ufuncs only. The
-same function runs in two ways: NumPy evaluates it on whole rows of the batch (``state[3]`` is
-the surge velocity of every scenario), and, where numba is installed, it is compiled and called
-column by column (``state[3]`` is then one number). Both give the same trajectories to
-round-off (tests/test_engines.py); there is no second copy of the physics.
+The physics is written once, in :func:`closed_loop_rates`, with arithmetic and NumPy ufuncs only.
+The same function runs in two ways: NumPy evaluates it on whole rows of the batch (``state[3]``
+is the surge velocity of every scenario), and, where numba is installed, it is compiled for the
+numbers of one scenario and called in a loop over the scenarios that the compiler vectorises.
+Both give the same trajectories to round-off (tests/test_engines.py); there is no second copy of
+the physics.
 
 Equations (DESIGN §2; paper Section 3 and 4.1):
 
@@ -50,37 +51,37 @@ TWO_PI = 2.0 * math.pi
 P_INV_INERTIA, P_D_LIN, P_D_QUAD, P_LIMIT = 0, 3, 6, 9
 P_KP, P_KI, P_KD, P_N, P_SETPOINT, P_ANTI_WINDUP = 12, 15, 18, 21, 24, 27
 P_LOWPASS = 30  # one row
+N_PARAMS = 31
 
 # Rows of the packed inputs held over a step (StepInputs.packed).
 I_CURRENT_X, I_CURRENT_Y, I_NOISE = 0, 1, 2  # noise: three rows
 N_INPUTS = 5
 
 
-def vector_field(x, u, p, out):
-    """Write ``dx/dt`` of the closed loop into ``out``.
+def closed_loop_rates(x, u, p):
+    """``dx/dt`` of the closed loop, as a tuple of its 15 rows.
 
-    Written with arithmetic and ufuncs only, so that it works on batch rows (NumPy) and on
-    single columns (compiled by numba) alike.
+    The physics, written once: arithmetic and ufuncs only, no memory of its own, so that it
+    works on batch rows (NumPy; ``x[3]`` is then the surge velocity of every scenario) and on
+    the scalars of one scenario (compiled by numba, where the loop over scenarios around it is
+    vectorised) alike.
 
     Parameters
     ----------
-    x : numpy.ndarray, shape (15, n) or (15,)
+    x : numpy.ndarray of shape (15, n), or a sequence of 15 numbers
         State (layout: :data:`STATE_NAMES`).
-    u : numpy.ndarray, shape (5, n) or (5,)
+    u : numpy.ndarray of shape (5, n), or a sequence of 5 numbers
         Inputs held over the step: earth-frame current velocity [m/s, m/s] and measurement
         noise [m, m, rad].
-    p : numpy.ndarray, shape (31, n) or (31,)
+    p : numpy.ndarray of shape (31, n), or a sequence of 31 numbers
         Packed parameters (:meth:`BatchParameters.packed`).
-    out : numpy.ndarray, shape like ``x``
-        Derivative.
-    """
-    c = np.cos(x[2])
-    s = np.sin(x[2])
-    # Kinematics: [x', y'] = R(psi) [u, v]; psi' = r.
-    out[0] = x[3] * c - x[4] * s
-    out[1] = x[3] * s + x[4] * c
-    out[2] = x[5]
 
+    Returns
+    -------
+    tuple
+        The 15 derivatives, in the order of the state.
+    """
+    c, s = heading_cos_sin(x[2])
     # Velocity relative to the water, body frame: nu_r = nu - R(psi)^T v_current.
     ur = x[3] - (u[I_CURRENT_X] * c + u[I_CURRENT_Y] * s)
     vr = x[4] - (u[I_CURRENT_Y] * c - u[I_CURRENT_X] * s)
@@ -88,31 +89,60 @@ def vector_field(x, u, p, out):
 
     # Rigid body, eq. (2), with the drag of eq. (3)-(5) and the saturated thrust.
     lim_u, lim_v, lim_r = p[P_LIMIT], p[P_LIMIT + 1], p[P_LIMIT + 2]
-    tau_u = np.minimum(np.maximum(x[12], -lim_u), lim_u)
-    tau_v = np.minimum(np.maximum(x[13], -lim_v), lim_v)
-    tau_r = np.minimum(np.maximum(x[14], -lim_r), lim_r)
-    out[3] = (tau_u - (p[P_D_LIN] + p[P_D_QUAD] * np.abs(ur)) * ur) * p[P_INV_INERTIA]
-    out[4] = (tau_v - (p[P_D_LIN + 1] + p[P_D_QUAD + 1] * np.abs(vr)) * vr) \
-        * p[P_INV_INERTIA + 1]
-    out[5] = (tau_r - (p[P_D_LIN + 2] + p[P_D_QUAD + 2] * np.abs(rr)) * rr) \
-        * p[P_INV_INERTIA + 2]
+    tau_u, tau_v, tau_r = saturate(x[12], lim_u), saturate(x[13], lim_v), saturate(x[14], lim_r)
+    du = (tau_u - (p[P_D_LIN] + p[P_D_QUAD] * np.abs(ur)) * ur) * p[P_INV_INERTIA]
+    dv = (tau_v - (p[P_D_LIN + 1] + p[P_D_QUAD + 1] * np.abs(vr)) * vr) * p[P_INV_INERTIA + 1]
+    dr = (tau_r - (p[P_D_LIN + 2] + p[P_D_QUAD + 2] * np.abs(rr)) * rr) * p[P_INV_INERTIA + 2]
 
     # PID on the measured earth-frame error, the heading error wrapped to (-pi, pi].
     ex = p[P_SETPOINT] - (x[0] + u[I_NOISE])
     ey = p[P_SETPOINT + 1] - (x[1] + u[I_NOISE + 1])
     ep = wrap_angle(p[P_SETPOINT + 2] - (x[2] + u[I_NOISE + 2]))
-    out[6], out[9], cmd_x = pid_step(ex, x[6], x[9], p[P_KP], p[P_KI], p[P_KD], p[P_N],
-                                     lim_u, p[P_ANTI_WINDUP])
-    out[7], out[10], cmd_y = pid_step(ey, x[7], x[10], p[P_KP + 1], p[P_KI + 1], p[P_KD + 1],
-                                      p[P_N + 1], lim_v, p[P_ANTI_WINDUP + 1])
-    out[8], out[11], cmd_p = pid_step(ep, x[8], x[11], p[P_KP + 2], p[P_KI + 2], p[P_KD + 2],
-                                      p[P_N + 2], lim_r, p[P_ANTI_WINDUP + 2])
+    dzi_x, dzd_x, cmd_x = pid_step(ex, x[6], x[9], p[P_KP], p[P_KI], p[P_KD], p[P_N],
+                                   lim_u, p[P_ANTI_WINDUP])
+    dzi_y, dzd_y, cmd_y = pid_step(ey, x[7], x[10], p[P_KP + 1], p[P_KI + 1], p[P_KD + 1],
+                                   p[P_N + 1], lim_v, p[P_ANTI_WINDUP + 1])
+    dzi_p, dzd_p, cmd_p = pid_step(ep, x[8], x[11], p[P_KP + 2], p[P_KI + 2], p[P_KD + 2],
+                                   p[P_N + 2], lim_r, p[P_ANTI_WINDUP + 2])
 
     # Propulsion low-pass (Section 4.1) on tau_cmd = R(psi)^T u; the yaw moment passes.
     w_f = p[P_LOWPASS]
-    out[12] = w_f * ((cmd_x * c + cmd_y * s) - x[12])
-    out[13] = w_f * ((cmd_y * c - cmd_x * s) - x[13])
-    out[14] = w_f * (cmd_p - x[14])
+    return (
+        # Kinematics: [x', y'] = R(psi) [u, v]; psi' = r.
+        x[3] * c - x[4] * s, x[3] * s + x[4] * c, x[5],
+        du, dv, dr,
+        dzi_x, dzi_y, dzi_p, dzd_x, dzd_y, dzd_p,
+        w_f * ((cmd_x * c + cmd_y * s) - x[12]),
+        w_f * ((cmd_y * c - cmd_x * s) - x[13]),
+        w_f * (cmd_p - x[14]),
+    )
+
+
+def vector_field(x, u, p, out):
+    """Write :func:`closed_loop_rates` of the batch rows ``x`` (15, n) into ``out`` (NumPy).
+
+    Parameters are those of :func:`closed_loop_rates`, as arrays; ``out`` is shaped like ``x``.
+    """
+    for row, rate in enumerate(closed_loop_rates(x, u, p)):
+        out[row] = rate
+
+
+def saturate(value, limit):
+    """``value`` clipped to ``[-limit, limit]`` (``limit`` positive); NaN stays NaN.
+
+    The compiled engine replaces it with the same clip written as two comparisons, which
+    vectorises into fewer instructions than NumPy's NaN-aware ``minimum`` and ``maximum``.
+    """
+    return np.minimum(np.maximum(value, -limit), limit)
+
+
+def heading_cos_sin(psi):
+    """``(cos psi, sin psi)``, NumPy's.
+
+    The compiled engine replaces it with its own polynomial (:func:`bluerov_cli._kernels.cos_sin`,
+    within 2 ulp of these), which, unlike a call to the C library, vectorises.
+    """
+    return np.cos(psi), np.sin(psi)
 
 
 def wrap_angle(angle):
@@ -263,7 +293,6 @@ class ClosedLoop:
         if self.engine == "numba":
             from bluerov_cli import _kernels
 
-            self._packed_t = np.ascontiguousarray(self._packed.T)
             self._limits = np.ascontiguousarray(params.thrust_limits, dtype=float)
             self._field, self._step = _kernels.batch_field, _kernels.rk4_step
             self._steps = _kernels.rk4_steps
@@ -287,7 +316,8 @@ class ClosedLoop:
         if out is None:
             out = np.empty_like(state)
         if self._field is not None:
-            self._field(state, inputs.packed, self._packed_t, out)
+            _check_apart(state, out)
+            self._field(state, inputs.packed, self._packed, out)
         else:
             vector_field(state, inputs.packed, self._packed, out)
         return out
@@ -299,7 +329,8 @@ class ClosedLoop:
         """
         if self._step is None or not np.isscalar(h):
             return None
-        self._step(state, inputs.packed, self._packed_t, float(h), out)
+        _check_apart(state, out)
+        self._step(state, inputs.packed, self._packed, float(h), out)
         return out
 
     @property
@@ -333,10 +364,11 @@ class ClosedLoop:
             raise ValueError("rk4_steps needs the compiled engine")
         if work is None:
             work = np.empty_like(state)
+        _check_apart(state, work, input_steps)
         check = side is not None
         if not check:
             side = np.zeros((3, state.shape[1]), dtype=bool)
-        return int(self._steps(state, input_steps, self._packed_t, float(h), side, check,
+        return int(self._steps(state, input_steps, self._packed, float(h), side, check,
                                self._limits, work))
 
     def subset(self, columns) -> ClosedLoop:
@@ -357,3 +389,12 @@ class ClosedLoop:
 
         return Kinks(values=self.saturation_margin, restrict=self.subset,
                      restrict_inputs=lambda u, columns: u.subset(columns), detected_by=self)
+
+
+def _check_apart(*arrays):
+    """Refuse arrays that share memory: the compiled kernels are told that theirs do not."""
+    for i, first in enumerate(arrays):
+        for second in arrays[i + 1:]:
+            if np.may_share_memory(first, second):
+                raise ValueError("the compiled kernels need state, inputs and output arrays "
+                                 "that do not share memory")

@@ -92,3 +92,92 @@ def test_compiled_runs_equal_the_step_by_step_path(base_case, monkeypatch, n_ste
     if every:
         np.testing.assert_array_equal(fast_record.data, slow_record.data)
     assert fast_calls == slow_calls
+
+
+def test_compiled_cos_sin_within_two_ulp_of_the_c_library():
+    """The compiled engine's polynomial cos and sin against NumPy's (the C library): within
+    2 ulp over headings of many turns, at the quadrant boundaries (multiples of pi/4) and up
+    to the documented 1.6e6 rad; NaN for NaN and infinite angles; exact at 0."""
+    from numba import njit
+
+    from bluerov_cli._kernels import cos_sin
+
+    @njit
+    def both(angles):
+        cos, sin = np.empty_like(angles), np.empty_like(angles)
+        for i in range(angles.size):
+            cos[i], sin[i] = cos_sin(angles[i])
+        return cos, sin
+
+    rng = np.random.default_rng(7)
+    quarter_turns = np.arange(-64, 65) * (np.pi / 4)
+    angles = np.concatenate([rng.uniform(-20.0, 20.0, 200_000), rng.uniform(-1.6e6, 1.6e6, 20_000),
+                             quarter_turns, np.nextafter(quarter_turns, np.inf),
+                             np.nextafter(quarter_turns, -np.inf), [1e-300, -1e-300]])
+    cos, sin = both(angles)
+    for mine, reference in ((cos, np.cos(angles)), (sin, np.sin(angles))):
+        ulps = np.abs(mine - reference) / np.spacing(np.maximum(np.abs(reference), 1e-300))
+        # a sin or cos that is itself nearly 0 is judged against the scale of the angle
+        near_zero = np.abs(reference) < 1e-8
+        scale = np.spacing(np.abs(angles[near_zero]) + 1.0)
+        assert np.all(np.abs(mine - reference)[near_zero] <= 4 * scale)
+        assert ulps[~near_zero].max() <= 2.0
+    assert both(np.array([0.0]))[0][0] == 1.0 and both(np.array([0.0]))[1][0] == 0.0
+    special_cos, special_sin = both(np.array([np.nan, np.inf, -np.inf]))
+    assert np.isnan(special_cos).all() and np.isnan(special_sin).all()
+
+
+def test_compiled_saturation_is_numpys_clip_bit_for_bit():
+    """The clip the compiled engine uses gives NumPy's minimum/maximum bits, NaN, infinities
+    and signed zeros included."""
+    from numba import njit
+
+    @njit
+    def clip(values, limit):
+        out = np.empty_like(values)
+        for i in range(values.size):
+            out[i] = dynamics.saturate(values[i], limit)
+        return out
+
+    values = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 5.0, -5.0, 71.0, -71.0, 70.999,
+                       1e308, -1e-308])
+    expected = dynamics.saturate(values, 71.0)
+    assert np.array_equal(clip(values, 71.0), expected, equal_nan=True)
+    assert np.array_equal(np.signbit(clip(values, 71.0)), np.signbit(expected))
+
+
+def test_a_column_gives_the_same_bits_in_any_lane_of_a_batch(still_base_scenario):
+    """The compiled loops are vectorised over scenarios (SIMD lanes and a scalar remainder):
+    a column's RK4 step and rates are the same bits alone and at any place in a batch of 13."""
+    from bluerov_cli import _kernels
+
+    rng = np.random.default_rng(5)
+    n = 13
+    params = batch_parameters([replace(still_base_scenario, anti_windup=bool(k % 2))
+                               for k in range(n)]).packed()
+    state = rng.normal(size=(15, n)) * np.array([3, 3, 4, 1, 1, 1, 50, 50, 1, 20, 20, 1, 120,
+                                                 120, 30])[:, None]
+    inputs = rng.normal(size=(5, n)) * 0.1
+    batch_step, batch_rates = np.empty_like(state), np.empty_like(state)
+    _kernels.rk4_step(state, inputs, params, 0.01, batch_step)
+    _kernels.batch_field(state, inputs, params, batch_rates)
+    for k in range(n):
+        column = (np.ascontiguousarray(state[:, [k]]), np.ascontiguousarray(inputs[:, [k]]),
+                  np.ascontiguousarray(params[:, [k]]))
+        alone_step, alone_rates = np.empty((15, 1)), np.empty((15, 1))
+        _kernels.rk4_step(*column, 0.01, alone_step)
+        _kernels.batch_field(*column, alone_rates)
+        assert np.array_equal(alone_step[:, 0], batch_step[:, k])
+        assert np.array_equal(alone_rates[:, 0], batch_rates[:, k])
+
+
+def test_compiled_kernels_refuse_arrays_that_share_memory(still_base_scenario):
+    field = ClosedLoop(batch_parameters([still_base_scenario] * 2), engine="numba")
+    state = np.zeros((15, 2))
+    inputs = StepInputs(np.zeros(2), np.zeros(2), np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="share memory"):
+        field(0.0, state, inputs, out=state)
+    with pytest.raises(ValueError, match="share memory"):
+        field.rk4_step(0.0, state, inputs, 0.01, state)
+    with pytest.raises(ValueError, match="share memory"):
+        field.rk4_steps(state, np.zeros((3, 5, 2)), 0.01, work=state)
