@@ -98,10 +98,10 @@ def cos_sin(angle):
     return sin_r, -cos_r
 
 
-@overload(dynamics.heading_cos_sin)
-def _heading_cos_sin(psi):
-    def polynomial(psi):
-        return cos_sin(psi)
+@overload(dynamics.cos_sin)
+def _cos_sin(angle):
+    def polynomial(angle):
+        return cos_sin(angle)
 
     return polynomial
 
@@ -123,6 +123,20 @@ register_jitable(pid.pid_step)
 register_jitable(dynamics.wrap_angle)
 rates = register_jitable(inline="always")(dynamics.closed_loop_rates)
 current_velocity = njit(cache=True)(environment.current_velocity)
+
+
+@njit(cache=True, pipeline_class=NoAliasCompiler)
+def scale_draws(draws, scale, out):
+    """``out[j, w, k] = draws[k, j, w] scale[w, k]``, as
+    :func:`bluerov_cli.environment.scale_draws`, eight columns at a time so that each cache line
+    of ``out`` is written whole."""
+    n, b, width = draws.shape
+    for first in range(0, n, 8):
+        last = min(first + 8, n)
+        for j in range(b):
+            for w in range(width):
+                for k in range(first, last):
+                    out[j, w, k] = draws[k, j, w] * scale[w, k]
 
 
 @register_jitable(inline="always")

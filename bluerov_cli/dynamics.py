@@ -81,7 +81,7 @@ def closed_loop_rates(x, u, p):
     tuple
         The 15 derivatives, in the order of the state.
     """
-    c, s = heading_cos_sin(x[2])
+    c, s = cos_sin(x[2])
     # Velocity relative to the water, body frame: nu_r = nu - R(psi)^T v_current.
     ur = x[3] - (u[I_CURRENT_X] * c + u[I_CURRENT_Y] * s)
     vr = x[4] - (u[I_CURRENT_Y] * c - u[I_CURRENT_X] * s)
@@ -136,13 +136,13 @@ def saturate(value, limit):
     return np.minimum(np.maximum(value, -limit), limit)
 
 
-def heading_cos_sin(psi):
-    """``(cos psi, sin psi)``, NumPy's.
+def cos_sin(angle):
+    """``(cos angle, sin angle)``, NumPy's [rad].
 
     The compiled engine replaces it with its own polynomial (:func:`bluerov_cli._kernels.cos_sin`,
     within 2 ulp of these), which, unlike a call to the C library, vectorises.
     """
-    return np.cos(psi), np.sin(psi)
+    return np.cos(angle), np.sin(angle)
 
 
 def wrap_angle(angle):

@@ -113,15 +113,24 @@ def current_velocity(deviation, a, innovation, mean, velocity_x, velocity_y):
         velocity_y[j] = np.sin(heading) * speed
 
 
-def _current_velocity():
-    """:func:`current_velocity`, compiled when the compiled engine is in use."""
+def _compiled_kernels(engine):
+    """:mod:`bluerov_cli._kernels` for the ``numba`` engine (the default one if None), else None."""
     from bluerov_cli import dynamics
 
-    if dynamics.ENGINE == "numba":
-        from bluerov_cli import _kernels
+    engine = engine or dynamics.ENGINE
+    if engine not in ("numba", "numpy"):
+        raise ValueError(f"engine must be numba or numpy, got {engine!r}")
+    if engine == "numpy":
+        return None
+    from bluerov_cli import _kernels
 
-        return _kernels.current_velocity
-    return current_velocity
+    return _kernels
+
+
+def scale_draws(draws, scale, out):
+    """``out[j, w, k] = draws[k, j, w] scale[w, k]``: draws of shape (n, b, width), made
+    step-major and scaled (NumPy)."""
+    np.multiply(draws.transpose(1, 2, 0), scale, out=out)
 
 
 def scenario_streams(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
@@ -152,9 +161,13 @@ class BatchEnvironment:
         Step [s].
     block_steps : int
         Steps per block of random draws.
+    engine : str, optional
+        ``numba`` or ``numpy`` (:data:`bluerov_cli.dynamics.ENGINE` by default): which engine
+        evaluates the current and rearranges the draws; both give the same numbers.
     """
 
-    def __init__(self, currents, noise_sigma, *, seed, indices, dt, block_steps=BLOCK_STEPS):
+    def __init__(self, currents, noise_sigma, *, seed, indices, dt, block_steps=BLOCK_STEPS,
+                 engine=None):
         self.currents = list(currents)
         n = len(self.currents)
         self.noise_sigma = np.asarray(noise_sigma, dtype=float).reshape(3, n)
@@ -164,6 +177,7 @@ class BatchEnvironment:
         self.dt = float(dt)
         self.block_steps = int(block_steps)
         self.seed = int(seed)
+        self._kernels = _compiled_kernels(engine)
         streams = [scenario_streams(self.seed, i) for i in self.indices]
         self._current_rngs = [s[0] for s in streams]
         self._noise_rngs = [s[1] for s in streams]
@@ -188,10 +202,20 @@ class BatchEnvironment:
         self._current_y = self._packed[:, I_CURRENT_Y]
         self._noise = self._packed[:, I_NOISE:I_NOISE + 3]
         self._inputs = [StepInputs.from_packed(self._packed[j]) for j in range(b)]
-        if not self._varying.any():
-            vx, vy = mean_speed * np.cos(mean_heading), mean_speed * np.sin(mean_heading)
-            self._current_x[:] = vx
-            self._current_y[:] = vy
+        if not self._varying.any():  # the velocity of every step, as a varying current's
+            still = np.zeros((1, 2, n))
+            self._current_velocity(still, self._a, still, self._mean, self._current_x[:1],
+                                   self._current_y[:1])
+            self._current_x[1:] = self._current_x[0]
+            self._current_y[1:] = self._current_y[0]
+
+    @property
+    def _current_velocity(self):
+        return current_velocity if self._kernels is None else self._kernels.current_velocity
+
+    @property
+    def _scale_draws(self):
+        return scale_draws if self._kernels is None else self._kernels.scale_draws
 
     def __call__(self, step: int) -> StepInputs:
         """Inputs held over step ``step`` (from ``t = step dt``); steps are taken in order."""
@@ -214,7 +238,7 @@ class BatchEnvironment:
             self._fill_current(start, b, n)
         if self._noisy.any():
             draws = self._draws(self._noise_rngs, self._noisy, b, 3, n)
-            np.multiply(draws.transpose(1, 2, 0), self.noise_sigma, out=self._noise)
+            self._scale_draws(draws, self.noise_sigma, self._noise)
         self._block_start = start
 
     def _buffer(self, name, shape):
@@ -235,7 +259,7 @@ class BatchEnvironment:
     def _fill_current(self, start: int, b: int, n: int) -> None:
         draws = self._draws(self._current_rngs, self._varying, b, 2, n)
         scaled = self._buffer("scaled", (b, 2, n))  # step-major: each step's row contiguous
-        np.multiply(draws.transpose(1, 2, 0), self._innovation_scale, out=scaled)
+        self._scale_draws(draws, self._innovation_scale, scaled)
         deviation = self._buffer("deviation", (b, 2, n))
         if start == 0:
             # stationary first value: sigma w_0 (scaled holds sigma sqrt(1 - a^2) w_0)
@@ -243,6 +267,6 @@ class BatchEnvironment:
         else:
             np.multiply(self._a, self._deviation, out=deviation[0])
             deviation[0] += scaled[0]
-        _current_velocity()(deviation, self._a, scaled, self._mean, self._current_x,
+        self._current_velocity(deviation, self._a, scaled, self._mean, self._current_x,
                             self._current_y)
         self._deviation = deviation[-1].copy()

@@ -181,3 +181,26 @@ def test_compiled_kernels_refuse_arrays_that_share_memory(still_base_scenario):
         field.rk4_step(0.0, state, inputs, 0.01, state)
     with pytest.raises(ValueError, match="share memory"):
         field.rk4_steps(state, np.zeros((3, 5, 2)), 0.01, work=state)
+
+
+def test_a_constant_current_gives_the_same_bits_beside_a_varying_one(base_case):
+    """The velocity of a constant current comes from the same function as a varying one's, so
+    a scenario does not change when a varying-current scenario joins its batch."""
+    still = replace(base_case.scenarios()[0], current=CurrentModel(1.0, 30.0, 0.0),
+                    duration_s=5.0)
+    varying = replace(still, current=CurrentModel(0.5, 100.0, 0.2), index=1)
+    alone, together = simulate([still]), simulate([still, varying])
+    assert np.array_equal(alone.data[:, :, 0], together.data[:, :, 0])
+
+
+@pytest.mark.parametrize("width", [3, 2])
+def test_compiled_draw_scaling_equals_numpys(width):
+    from bluerov_cli import _kernels, environment
+
+    rng = np.random.default_rng(2)
+    draws, scale = rng.normal(size=(13, 7, width)), rng.uniform(size=(width, 13))
+    packed = np.zeros((7, 5, 13))  # the noise rows of a block, a strided view
+    numpy_out, compiled_out = np.empty((7, width, 13)), packed[:, 2:2 + width]
+    environment.scale_draws(draws, scale, numpy_out)
+    _kernels.scale_draws(draws, scale, compiled_out)
+    assert np.array_equal(numpy_out, compiled_out)
