@@ -121,7 +121,7 @@ def _saturate(value, limit):
 
 register_jitable(pid.pid_step)
 register_jitable(dynamics.wrap_angle)
-rates = register_jitable(inline="always")(dynamics.closed_loop_rates)
+rates = njit(forceinline=True)(dynamics.closed_loop_rates)
 current_velocity = njit(cache=True)(environment.current_velocity)
 
 
@@ -139,20 +139,20 @@ def scale_draws(draws, scale, out):
                     out[j, w, k] = draws[k, j, w] * scale[w, k]
 
 
-@register_jitable(inline="always")
+@njit(forceinline=True)
 def _state(a, k):
     """Column ``k`` of a (15, n) state array, as a tuple."""
     return (a[0, k], a[1, k], a[2, k], a[3, k], a[4, k], a[5, k], a[6, k], a[7, k], a[8, k],
             a[9, k], a[10, k], a[11, k], a[12, k], a[13, k], a[14, k])
 
 
-@register_jitable(inline="always")
+@njit(forceinline=True)
 def _inputs(a, k):
     """Column ``k`` of a (5, n) packed-inputs array, as a tuple."""
     return (a[0, k], a[1, k], a[2, k], a[3, k], a[4, k])
 
 
-@register_jitable(inline="always")
+@njit(forceinline=True)
 def _parameters(a, k):
     """Column ``k`` of a (31, n) packed-parameters array, as a tuple."""
     return (a[0, k], a[1, k], a[2, k], a[3, k], a[4, k], a[5, k], a[6, k], a[7, k], a[8, k],
@@ -161,7 +161,7 @@ def _parameters(a, k):
             a[25, k], a[26, k], a[27, k], a[28, k], a[29, k], a[30, k])
 
 
-@register_jitable(inline="always")
+@njit(forceinline=True)
 def _store(out, k, v):
     """Write the 15 numbers ``v`` into column ``k`` of ``out``."""
     out[0, k], out[1, k], out[2, k], out[3, k], out[4, k] = v[0], v[1], v[2], v[3], v[4]
@@ -169,7 +169,7 @@ def _store(out, k, v):
     out[10, k], out[11, k], out[12, k], out[13, k], out[14, k] = v[10], v[11], v[12], v[13], v[14]
 
 
-@register_jitable(inline="always")
+@njit(forceinline=True)
 def _stage(x, rate, h):
     """``rate h + x`` of 15 numbers: the state at an inner stage of RK4."""
     return (rate[0] * h + x[0], rate[1] * h + x[1], rate[2] * h + x[2], rate[3] * h + x[3],
@@ -179,7 +179,7 @@ def _stage(x, rate, h):
             rate[14] * h + x[14])
 
 
-@register_jitable(inline="always")
+@njit(forceinline=True)
 def _rk4_column(x, u, p, h):
     """One classical RK4 step of one scenario's state ``x`` (15 numbers).
 
@@ -191,20 +191,19 @@ def _rk4_column(x, u, p, h):
     k2 = rates(_stage(x, k1, 0.5 * h), u, p)
     k3 = rates(_stage(x, k2, 0.5 * h), u, p)
     k4 = rates(_stage(x, k3, h), u, p)
-    return (_combine(x, k1, k2, k3, k4, sixth, 0), _combine(x, k1, k2, k3, k4, sixth, 1),
-            _combine(x, k1, k2, k3, k4, sixth, 2), _combine(x, k1, k2, k3, k4, sixth, 3),
-            _combine(x, k1, k2, k3, k4, sixth, 4), _combine(x, k1, k2, k3, k4, sixth, 5),
-            _combine(x, k1, k2, k3, k4, sixth, 6), _combine(x, k1, k2, k3, k4, sixth, 7),
-            _combine(x, k1, k2, k3, k4, sixth, 8), _combine(x, k1, k2, k3, k4, sixth, 9),
-            _combine(x, k1, k2, k3, k4, sixth, 10), _combine(x, k1, k2, k3, k4, sixth, 11),
-            _combine(x, k1, k2, k3, k4, sixth, 12), _combine(x, k1, k2, k3, k4, sixth, 13),
-            _combine(x, k1, k2, k3, k4, sixth, 14))
+    k2 = _sum(k2, k3, 2.0)  # (k2 + k3) 2
+    k1 = _sum(k1, k4, 1.0)  # k1 + k4
+    return _stage(x, _sum(k1, k2, 1.0), sixth)
 
 
-@register_jitable(inline="always")
-def _combine(x, k1, k2, k3, k4, sixth, i):
-    """Row ``i`` of the RK4 update ``x + ((k1 + k4) + (k2 + k3) 2) h/6``."""
-    return x[i] + ((k1[i] + k4[i]) + (k2[i] + k3[i]) * 2.0) * sixth
+@njit(forceinline=True)
+def _sum(a, b, factor):
+    """``(a + b) factor`` of 15 numbers (``factor`` 1 or 2: exact)."""
+    return ((a[0] + b[0]) * factor, (a[1] + b[1]) * factor, (a[2] + b[2]) * factor,
+            (a[3] + b[3]) * factor, (a[4] + b[4]) * factor, (a[5] + b[5]) * factor,
+            (a[6] + b[6]) * factor, (a[7] + b[7]) * factor, (a[8] + b[8]) * factor,
+            (a[9] + b[9]) * factor, (a[10] + b[10]) * factor, (a[11] + b[11]) * factor,
+            (a[12] + b[12]) * factor, (a[13] + b[13]) * factor, (a[14] + b[14]) * factor)
 
 
 @njit(cache=True, pipeline_class=NoAliasCompiler)
