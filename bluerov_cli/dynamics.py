@@ -290,6 +290,7 @@ class ClosedLoop:
         if self.engine == "numba" and importlib.util.find_spec("numba") is None:
             raise ValueError("the numba engine needs numba installed")
         self._packed = params.packed()
+        self._apart = self._apart_arrays = None
         if self.engine == "numba":
             from bluerov_cli import _kernels
 
@@ -364,7 +365,10 @@ class ClosedLoop:
             raise ValueError("rk4_steps needs the compiled engine")
         if work is None:
             work = np.empty_like(state)
-        _check_apart(state, work, input_steps)
+        if self._apart != (id(state), id(work)):  # checked once per pair: runs are short
+            _check_apart(state, work, input_steps)
+            self._apart_arrays = (state, work)  # kept, so that their ids stay theirs
+            self._apart = (id(state), id(work))
         check = side is not None
         if not check:
             side = np.zeros((3, state.shape[1]), dtype=bool)
