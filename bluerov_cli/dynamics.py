@@ -271,8 +271,9 @@ class StepInputs:
 class ClosedLoop:
     """The closed-loop vector field of a batch, ``f(t, x, inputs, params)``.
 
-    ``ClosedLoop(params)(t, state, inputs, out)`` evaluates :func:`vector_field` for every
-    scenario into ``out``, compiled column by column where numba is available.
+    ``ClosedLoop(params)(t, state, inputs, out)`` evaluates :func:`closed_loop_rates` for every
+    scenario into ``out``: on batch rows with NumPy, or in a compiled loop over the scenarios
+    where numba is available.
 
     Parameters
     ----------
