@@ -7,8 +7,9 @@ one scenario): ``scipy.integrate.solve_ivp`` (LSODA, RK45) and python-control's
 What is compared, so that the figures are fair:
 
 * The same model. Every alternative evaluates the derivative with the project's
-  :class:`~bluerov_cli.dynamics.ClosedLoop` (the one :func:`~bluerov_cli.dynamics.closed_loop_rates`,
-  compiled where numba is installed, as in the engine) on a (15, 1) state column. There is no
+  :class:`~bluerov_cli.dynamics.ClosedLoop` (the one
+  :func:`~bluerov_cli.dynamics.closed_loop_rates`, compiled where numba is installed, as in the
+  engine) on a (15, 1) state column. There is no
   second copy of the physics here.
 * The same inputs. The measurement noise and the Gauss-Markov current come from the project's
   :class:`~bluerov_cli.environment.BatchEnvironment`, built as ``simulate`` builds it (same seed,
