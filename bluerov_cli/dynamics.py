@@ -51,7 +51,6 @@ TWO_PI = 2.0 * math.pi
 P_INV_INERTIA, P_D_LIN, P_D_QUAD, P_LIMIT = 0, 3, 6, 9
 P_KP, P_KI, P_KD, P_N, P_SETPOINT, P_ANTI_WINDUP = 12, 15, 18, 21, 24, 27
 P_LOWPASS = 30  # one row
-N_PARAMS = 31
 
 # Rows of the packed inputs held over a step (StepInputs.packed).
 I_CURRENT_X, I_CURRENT_Y, I_NOISE = 0, 1, 2  # noise: three rows
@@ -165,6 +164,31 @@ def _default_engine() -> str:
 ENGINE = _default_engine()
 """Which engine evaluates the vector field by default: ``numba`` when installed (and not
 disabled with ``BLUEROV_ENGINE=numpy``), else ``numpy``."""
+
+
+def compiled_kernels(engine: str | None):
+    """:mod:`bluerov_cli._kernels` for the ``numba`` engine, None for ``numpy``.
+
+    Parameters
+    ----------
+    engine : str or None
+        ``numba`` or ``numpy``; :data:`ENGINE` if None.
+
+    Raises
+    ------
+    ValueError
+        For another engine, or ``numba`` without numba installed.
+    """
+    engine = engine or ENGINE
+    if engine not in ("numba", "numpy"):
+        raise ValueError(f"engine must be numba or numpy, got {engine!r}")
+    if engine == "numpy":
+        return None
+    if importlib.util.find_spec("numba") is None:
+        raise ValueError("the numba engine needs numba installed")
+    from bluerov_cli import _kernels
+
+    return _kernels
 
 
 @dataclass(frozen=True)
@@ -286,18 +310,13 @@ class ClosedLoop:
     def __init__(self, params: BatchParameters, engine: str | None = None):
         self.params = params
         self.engine = engine or ENGINE
-        if self.engine not in ("numba", "numpy"):
-            raise ValueError(f"engine must be numba or numpy, got {self.engine!r}")
-        if self.engine == "numba" and importlib.util.find_spec("numba") is None:
-            raise ValueError("the numba engine needs numba installed")
+        kernels = compiled_kernels(self.engine)
         self._packed = params.packed()
-        self._apart = self._apart_arrays = None
-        if self.engine == "numba":
-            from bluerov_cli import _kernels
-
+        self._apart = None  # the (state, work) pair of rk4_steps last checked apart
+        if kernels is not None:
             self._limits = np.ascontiguousarray(params.thrust_limits, dtype=float)
-            self._field, self._step = _kernels.batch_field, _kernels.rk4_step
-            self._steps = _kernels.rk4_steps
+            self._field, self._step = kernels.batch_field, kernels.rk4_step
+            self._steps = kernels.rk4_steps
         else:
             self._field = self._step = self._steps = None
 
@@ -366,10 +385,9 @@ class ClosedLoop:
             raise ValueError("rk4_steps needs the compiled engine")
         if work is None:
             work = np.empty_like(state)
-        if self._apart != (id(state), id(work)):  # checked once per pair: runs are short
-            _check_apart(state, work, input_steps)
-            self._apart_arrays = (state, work)  # kept, so that their ids stay theirs
-            self._apart = (id(state), id(work))
+        if self._apart is None or self._apart[0] is not state or self._apart[1] is not work:
+            _check_apart(state, work, input_steps)  # once per pair: runs are short
+            self._apart = (state, work)
         check = side is not None
         if not check:
             side = np.zeros((3, state.shape[1]), dtype=bool)

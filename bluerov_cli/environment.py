@@ -22,7 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bluerov_cli.dynamics import I_CURRENT_X, I_CURRENT_Y, I_NOISE, N_INPUTS, StepInputs
+from bluerov_cli.dynamics import (
+    I_CURRENT_X,
+    I_CURRENT_Y,
+    I_NOISE,
+    N_INPUTS,
+    StepInputs,
+    compiled_kernels,
+)
 
 NOISE_LEVELS = {
     "off": (0.0, 0.0, 0.0),
@@ -113,20 +120,6 @@ def current_velocity(deviation, a, innovation, mean, velocity_x, velocity_y):
         velocity_y[j] = np.sin(heading) * speed
 
 
-def _compiled_kernels(engine):
-    """:mod:`bluerov_cli._kernels` for the ``numba`` engine (the default one if None), else None."""
-    from bluerov_cli import dynamics
-
-    engine = engine or dynamics.ENGINE
-    if engine not in ("numba", "numpy"):
-        raise ValueError(f"engine must be numba or numpy, got {engine!r}")
-    if engine == "numpy":
-        return None
-    from bluerov_cli import _kernels
-
-    return _kernels
-
-
 def scale_draws(draws, scale, out):
     """``out[j, w, k] = draws[k, j, w] scale[w, k]``: draws of shape (n, b, width), made
     step-major and scaled (NumPy)."""
@@ -177,7 +170,7 @@ class BatchEnvironment:
         self.dt = float(dt)
         self.block_steps = int(block_steps)
         self.seed = int(seed)
-        self._kernels = _compiled_kernels(engine)
+        self._kernels = compiled_kernels(engine)
         streams = [scenario_streams(self.seed, i) for i in self.indices]
         self._current_rngs = [s[0] for s in streams]
         self._noise_rngs = [s[1] for s in streams]
