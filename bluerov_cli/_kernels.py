@@ -122,7 +122,7 @@ def _saturate(value, limit):
 register_jitable(pid.pid_step)
 register_jitable(dynamics.wrap_angle)
 rates = njit(forceinline=True)(dynamics.closed_loop_rates)
-current_velocity = njit(cache=True)(environment.current_velocity)
+current_step = njit(forceinline=True)(environment.current_step)
 
 
 @njit(cache=True, pipeline_class=NoAliasCompiler)
@@ -137,6 +137,19 @@ def scale_draws(draws, scale, out):
             for w in range(width):
                 for k in range(first, last):
                     out[j, w, k] = draws[k, j, w] * scale[w, k]
+
+
+@njit(cache=True, pipeline_class=NoAliasCompiler)
+def current_velocity(speed_deviation, heading_deviation, a, innovation, mean, packed):
+    """:func:`bluerov_cli.environment.current_velocity`, scenario by scenario within each step
+    (a loop that vectorises); no two of the arrays may share memory."""
+    cx, cy = dynamics.I_CURRENT_X, dynamics.I_CURRENT_Y
+    for j in range(innovation.shape[0]):
+        for k in range(a.shape[0]):
+            (speed_deviation[k], heading_deviation[k], packed[j, cx, k],
+             packed[j, cy, k]) = current_step(speed_deviation[k], heading_deviation[k], a[k],
+                                              innovation[j, 0, k], innovation[j, 1, k],
+                                              mean[0, k], mean[1, k])
 
 
 @njit(forceinline=True)

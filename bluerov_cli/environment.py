@@ -29,6 +29,7 @@ from bluerov_cli.dynamics import (
     N_INPUTS,
     StepInputs,
     compiled_kernels,
+    cos_sin,
 )
 
 NOISE_LEVELS = {
@@ -40,6 +41,21 @@ NOISE_LEVELS = {
 
 BLOCK_STEPS = 1000
 """Steps of random inputs drawn at a time; fixed so that streams never depend on batch size."""
+
+WINDOW_BYTES = 1 << 20
+"""Most memory [bytes] the packed inputs of a window of steps take: small enough to stay in the
+processor's cache while the steps read them (at 1024 scenarios a block of 1000 steps would take
+41 MB)."""
+
+
+def window_steps(block_steps: int, n_scenarios: int) -> int:
+    """Steps of inputs prepared at a time: the largest divisor of ``block_steps`` (so that a
+    window never straddles two blocks of draws) whose packed inputs fit in
+    :data:`WINDOW_BYTES`, and at least 1."""
+    step_bytes = N_INPUTS * n_scenarios * np.dtype(float).itemsize
+    fitting = [d for d in range(1, block_steps + 1)
+               if block_steps % d == 0 and d * step_bytes <= WINDOW_BYTES]
+    return max(fitting, default=1)
 
 
 @dataclass(frozen=True)
@@ -90,34 +106,63 @@ class CurrentModel:
         return self.speed_mps * np.array([math.cos(self.heading_rad), math.sin(self.heading_rad)])
 
 
-def current_velocity(deviation, a, innovation, mean, velocity_x, velocity_y):
-    """Earth-frame current velocity over a block of steps from the Gauss-Markov recursion.
+def current_step(speed_deviation, heading_deviation, a, speed_innovation, heading_innovation,
+                 mean_speed, mean_heading):
+    """One step of the Gauss-Markov recursion of the current, and the velocity it gives.
 
-    ``deviation[j] = a deviation[j - 1] + innovation[j]`` for ``j >= 1`` (the AR(1) recursion,
-    in place; row 0 holds the first deviation), then ``U_c = mu_U + deviation[j, 0]``,
-    ``beta_c = mu_beta + deviation[j, 1]`` and the velocity ``U_c (cos beta_c, sin beta_c)``.
-    Plain indexing and arithmetic, so that numba can compile it.
+    ``d_j = a d_{j-1} + innovation_j`` for the deviations of speed and direction from their
+    means, then ``U_c = mu_U + d_U``, ``beta_c = mu_beta + d_beta`` and the velocity
+    ``U_c (cos beta_c, sin beta_c)``. Element by element: NumPy applies it to rows of
+    scenarios, the compiled engine to one scenario's numbers.
 
     Parameters
     ----------
-    deviation : numpy.ndarray, shape (b, 2, n)
-        Deviations of speed [m/s] and direction [rad] from their means.
+    speed_deviation, heading_deviation : float or numpy.ndarray
+        Deviations at the step before [m/s, rad].
+    a : float or numpy.ndarray
+        ``exp(-dt/T_c)`` [-].
+    speed_innovation, heading_innovation : float or numpy.ndarray
+        ``sigma sqrt(1 - a^2) w_j`` [m/s, rad].
+    mean_speed, mean_heading : float or numpy.ndarray
+        ``mu_U`` [m/s] and ``mu_beta`` [rad].
+
+    Returns
+    -------
+    tuple
+        Deviations of speed [m/s] and direction [rad] at this step, and the earth-frame
+        velocity ``(v_x, v_y)`` [m/s].
+    """
+    speed_deviation = speed_deviation * a + speed_innovation
+    heading_deviation = heading_deviation * a + heading_innovation
+    cos_heading, sin_heading = cos_sin(heading_deviation + mean_heading)
+    speed = speed_deviation + mean_speed
+    return speed_deviation, heading_deviation, cos_heading * speed, sin_heading * speed
+
+
+def current_velocity(speed_deviation, heading_deviation, a, innovation, mean, packed):
+    """Current velocity over a block of steps, from :func:`current_step` on rows (NumPy).
+
+    Parameters
+    ----------
+    speed_deviation, heading_deviation : numpy.ndarray, shape (n,)
+        Deviations of speed [m/s] and direction [rad] before the block; updated in place to
+        those of its last step. Two arrays, not rows of one: the compiled engine's loop
+        vectorises only if what it updates in place cannot overlap.
     a : numpy.ndarray, shape (n,)
         ``exp(-dt/T_c)`` [-].
     innovation : numpy.ndarray, shape (b, 2, n)
-        ``sigma sqrt(1 - a^2) w_j`` [m/s, rad].
+        ``sigma sqrt(1 - a^2) w_j`` of speed [m/s] and direction [rad], step by step.
     mean : numpy.ndarray, shape (2, n)
         Mean speed [m/s] and direction [rad].
-    velocity_x, velocity_y : numpy.ndarray, shape (b, n)
-        Output velocity components [m/s].
+    packed : numpy.ndarray, shape (b, 5, n)
+        Packed inputs of the block: the current's rows (``I_CURRENT_X``, ``I_CURRENT_Y``)
+        are written [m/s].
     """
-    for j in range(1, deviation.shape[0]):
-        deviation[j] = deviation[j - 1] * a + innovation[j]
-    for j in range(deviation.shape[0]):
-        speed = deviation[j, 0] + mean[0]
-        heading = deviation[j, 1] + mean[1]
-        velocity_x[j] = np.cos(heading) * speed
-        velocity_y[j] = np.sin(heading) * speed
+    for j in range(innovation.shape[0]):
+        (speed_deviation[:], heading_deviation[:], packed[j, I_CURRENT_X],
+         packed[j, I_CURRENT_Y]) = current_step(speed_deviation, heading_deviation, a,
+                                                innovation[j, 0], innovation[j, 1], mean[0],
+                                                mean[1])
 
 
 def scale_draws(draws, scale, out):
@@ -138,7 +183,11 @@ def scenario_streams(seed: int, index: int) -> tuple[np.random.Generator, np.ran
 
 
 class BatchEnvironment:
-    """Inputs of a batch of scenarios, produced block by block and held per step.
+    """Inputs of a batch of scenarios, held per step.
+
+    Random draws are made block by block (``block_steps`` steps of each scenario's streams at a
+    time); the inputs are prepared from them window by window (:func:`window_steps`), steps in
+    order. Neither changes a number: only when it is computed.
 
     Parameters
     ----------
@@ -156,7 +205,8 @@ class BatchEnvironment:
         Steps per block of random draws.
     engine : str, optional
         ``numba`` or ``numpy`` (:data:`bluerov_cli.dynamics.ENGINE` by default): which engine
-        evaluates the current and rearranges the draws; both give the same numbers.
+        evaluates the current and rearranges the draws; both give the same numbers, but for
+        the last bits of cos and sin (:func:`bluerov_cli.dynamics.cos_sin`).
     """
 
     def __init__(self, currents, noise_sigma, *, seed, indices, dt, block_steps=BLOCK_STEPS,
@@ -169,6 +219,7 @@ class BatchEnvironment:
             raise ValueError("one scenario index per current is needed")
         self.dt = float(dt)
         self.block_steps = int(block_steps)
+        self.window_steps = window_steps(self.block_steps, n)
         self.seed = int(seed)
         self._kernels = compiled_kernels(engine)
         streams = [scenario_streams(self.seed, i) for i in self.indices]
@@ -185,20 +236,20 @@ class BatchEnvironment:
         tc = np.array([c.correlation_time_s for c in self.currents])
         self._a = np.exp(-self.dt / tc)  # (n,)
         self._innovation_scale = self._sigma * np.sqrt(1.0 - self._a**2)  # (2, n)
-        self._deviation = None  # (2, n): last deviation from the mean of speed and direction
+        self._deviation = None  # (n,) twice: speed and direction deviations at the last step
 
-        b = self.block_steps
-        self._block_start = None
+        w = self.window_steps
+        self._block_start = None  # first step of the block of draws held
+        self._window_start = None  # first step of the window of inputs held
         self._buffers = {}
-        self._packed = np.zeros((b, N_INPUTS, n))  # per step: current x, y and noise rows
+        self._packed = np.zeros((w, N_INPUTS, n))  # per step: current x, y and noise rows
         self._current_x = self._packed[:, I_CURRENT_X]
         self._current_y = self._packed[:, I_CURRENT_Y]
         self._noise = self._packed[:, I_NOISE:I_NOISE + 3]
-        self._inputs = [StepInputs.from_packed(self._packed[j]) for j in range(b)]
+        self._inputs = [StepInputs.from_packed(self._packed[j]) for j in range(w)]
         if not self._varying.any():  # the velocity of every step, as a varying current's
-            still = np.zeros((1, 2, n))
-            self._current_velocity(still, self._a, still, self._mean, self._current_x[:1],
-                                   self._current_y[:1])
+            self._current_velocity(np.zeros(n), np.zeros(n), self._a, np.zeros((1, 2, n)),
+                                   self._mean, self._packed[:1])
             self._current_x[1:] = self._current_x[0]
             self._current_y[1:] = self._current_y[0]
 
@@ -215,24 +266,28 @@ class BatchEnvironment:
         return self._inputs[self._position(step)]
 
     def block(self, step: int) -> np.ndarray:
-        """Packed inputs (m, 5, n) of steps ``step`` to the end of its block of draws."""
+        """Packed inputs (m, 5, n) of steps ``step`` to the end of its window."""
         return self._packed[self._position(step):]
 
     def _position(self, step: int) -> int:
-        """Row of step ``step`` in the block of draws, filling that block first if needed."""
-        start = step - step % self.block_steps
-        if start != self._block_start:
-            self._fill_block(start)
+        """Row of step ``step`` in the window of inputs, filling that window first if needed."""
+        start = step - step % self.window_steps
+        if start != self._window_start:
+            self._fill_window(start)
         return step - start
 
-    def _fill_block(self, start: int) -> None:
-        b, n = self.block_steps, len(self.currents)
+    def _fill_window(self, start: int) -> None:
+        block_start = start - start % self.block_steps
+        if block_start != self._block_start:
+            self._draw_block()
+            self._block_start = block_start
+        first = start - block_start
+        rows = slice(first, first + self.window_steps)
         if self._varying.any():
-            self._fill_current(start, b, n)
+            self._fill_current(start, self._buffers["draws2"][:, rows])
         if self._noisy.any():
-            draws = self._draws(self._noise_rngs, self._noisy, b, 3, n)
-            self._scale_draws(draws, self.noise_sigma, self._noise)
-        self._block_start = start
+            self._scale_draws(self._buffers["draws3"][:, rows], self.noise_sigma, self._noise)
+        self._window_start = start
 
     def _buffer(self, name, shape):
         """A work array kept from block to block (zeros at first): fresh large arrays would
@@ -241,25 +296,25 @@ class BatchEnvironment:
             self._buffers[name] = np.zeros(shape)
         return self._buffers[name]
 
-    def _draws(self, rngs, columns, b, width, n):
-        """Standard normals of shape (n, b, width), scenario by scenario from its own stream;
-        the other columns stay zero."""
-        draws = self._buffer(f"draws{width}", (n, b, width))
-        for column in np.flatnonzero(columns):
-            rngs[column].standard_normal(out=draws[column])
-        return draws
+    def _draw_block(self) -> None:
+        """The standard normals of the next block of steps: ``draws2`` (n, b, 2) of the
+        current and ``draws3`` (n, b, 3) of the noise, scenario by scenario from its own
+        streams; the columns that need none stay zero."""
+        for rngs, columns, width in ((self._current_rngs, self._varying, 2),
+                                     (self._noise_rngs, self._noisy, 3)):
+            if columns.any():
+                draws = self._buffer(f"draws{width}",
+                                     (len(self.currents), self.block_steps, width))
+                for column in np.flatnonzero(columns):
+                    rngs[column].standard_normal(out=draws[column])
 
-    def _fill_current(self, start: int, b: int, n: int) -> None:
-        draws = self._draws(self._current_rngs, self._varying, b, 2, n)
-        scaled = self._buffer("scaled", (b, 2, n))  # step-major: each step's row contiguous
-        self._scale_draws(draws, self._innovation_scale, scaled)
-        deviation = self._buffer("deviation", (b, 2, n))
+    def _fill_current(self, start: int, draws: np.ndarray) -> None:
+        """The current velocity of the window from ``start``, from its draws (n, w, 2)."""
+        n = len(self.currents)
+        innovation = self._buffer("innovation", (self.window_steps, 2, n))  # step-major rows
+        self._scale_draws(draws, self._innovation_scale, innovation)
         if start == 0:
-            # stationary first value: sigma w_0 (scaled holds sigma sqrt(1 - a^2) w_0)
-            np.multiply(self._sigma, draws[:, 0, :].T, out=deviation[0])
-        else:
-            np.multiply(self._a, self._deviation, out=deviation[0])
-            deviation[0] += scaled[0]
-        self._current_velocity(deviation, self._a, scaled, self._mean, self._current_x,
-                            self._current_y)
-        self._deviation = deviation[-1].copy()
+            # stationary first value sigma w_0, as the innovation of a zero deviation
+            self._deviation = (np.zeros(n), np.zeros(n))
+            np.multiply(self._sigma, draws[:, 0, :].T, out=innovation[0])
+        self._current_velocity(*self._deviation, self._a, innovation, self._mean, self._packed)

@@ -204,3 +204,27 @@ def test_compiled_draw_scaling_equals_numpys(width):
     environment.scale_draws(draws, scale, numpy_out)
     _kernels.scale_draws(draws, scale, compiled_out)
     assert np.array_equal(numpy_out, compiled_out)
+
+
+def test_compiled_current_velocity_equals_numpys():
+    """Same deviations bit for bit (the AR(1) recursion), velocities within the 2 ulp of the
+    compiled cos and sin."""
+    from bluerov_cli import _kernels, environment
+
+    rng = np.random.default_rng(5)
+    n, b = 13, 40
+    a = np.exp(-0.01 / rng.uniform(1.0, 60.0, n))
+    innovation = rng.normal(size=(b, 2, n)) * np.array([0.01, 0.02])[:, None]
+    mean = np.stack([rng.uniform(0.0, 2.0, n), rng.uniform(-np.pi, 2 * np.pi, n)])
+    start = rng.normal(size=(2, n)) * 0.1
+    runs = {}
+    for name, kernel in (("numpy", environment.current_velocity),
+                         ("numba", _kernels.current_velocity)):
+        deviation, packed = (start[0].copy(), start[1].copy()), np.zeros((b, 5, n))
+        kernel(*deviation, a, innovation, mean, packed)
+        runs[name] = deviation, packed
+    assert np.array_equal(runs["numpy"][0], runs["numba"][0])
+    speed = np.abs(mean[0]).max() + 0.5  # above every speed of the run [m/s]
+    assert_allclose(runs["numba"][1], runs["numpy"][1], rtol=0,
+                    atol=4 * np.finfo(float).eps * speed)
+    assert not runs["numpy"][1][:, 2:].any()  # the noise rows are left alone

@@ -106,3 +106,31 @@ def test_scenario_streams_are_the_spawned_children_of_the_scenario_stream():
                     for child in np.random.SeedSequence(seed, spawn_key=(k,)).spawn(2)]
         got = [rng.standard_normal(5) for rng in scenario_streams(seed, k)]
         np.testing.assert_array_equal(got, expected)
+
+
+@pytest.mark.parametrize("window_bytes", [960, 4000])
+def test_the_window_of_prepared_inputs_does_not_change_a_number(noisy_batch, monkeypatch,
+                                                                window_bytes):
+    """Inputs prepared 8 or 25 steps at a time (instead of a whole block of 1000), across 2.5
+    blocks of draws: the same bits. Batches of different sizes get different windows."""
+    from bluerov_cli import environment
+
+    scenarios = [replace(sc, duration_s=25.0) for sc in noisy_batch[:3]]
+    whole = simulate(scenarios)
+    monkeypatch.setattr(environment, "WINDOW_BYTES", window_bytes)
+    assert environment.window_steps(1000, 3) < 100
+    windowed = simulate(scenarios)
+    assert np.array_equal(whole.data, windowed.data)
+
+
+def test_window_steps_divide_the_block_and_fit_the_memory_bound():
+    from bluerov_cli.environment import WINDOW_BYTES, window_steps
+
+    for n in (1, 3, 16, 1024, 4096, 10**6):
+        w = window_steps(1000, n)
+        assert 1000 % w == 0
+        assert w * 5 * n * 8 <= WINDOW_BYTES or w == 1
+        larger = [d for d in range(w + 1, 1001) if 1000 % d == 0]
+        assert not larger or larger[0] * 5 * n * 8 > WINDOW_BYTES
+    assert window_steps(1000, 1) == 1000
+    assert window_steps(1000, 1024) == 25  # 25 x 5 x 1024 x 8 B = 1.0e6 B <= 1 MiB
