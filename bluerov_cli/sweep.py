@@ -343,28 +343,50 @@ def summary_frame(metrics: pd.DataFrame) -> pd.DataFrame:
     """Per case × objective × axis: mean, std, p5 and p95 of each metric over the samples.
 
     Infinite values (never settled) count as such in the percentiles and make the mean ``inf``.
+    NaN values (not defined for the scenario) are left out.
     """
     keys = [k for k in ("case", "objective", "control", "current_speed_mps",
                         "current_heading_deg", "cv", "noise", "axis") if k in metrics]
+    codes = metrics.groupby(keys, sort=False).ngroup().to_numpy()  # first appearance order
+    order = np.argsort(codes, kind="stable")  # each group's rows, in scenario order
+    order = order[codes[order] >= 0]  # rows with a missing key belong to no group
+    groups = np.split(order, np.flatnonzero(np.diff(codes[order])) + 1) if order.size else []
+    values = metrics[list(SUMMARY_METRICS)].to_numpy(dtype=float).T  # (metric, row)
+    failed = (metrics["status"] != "ok").to_numpy()
+    key_values = {k: metrics[k].to_numpy() for k in keys}
     rows = []
-    for key, group in metrics.groupby(keys, sort=False):
-        row = dict(zip(keys, key if isinstance(key, tuple) else (key,)))
-        row["samples"] = len(group)
-        row["diverged"] = int((group["status"] != "ok").sum())
-        for name in SUMMARY_METRICS:
-            values = group[name].to_numpy(dtype=float)
-            finite = values[~np.isnan(values)]
-            if finite.size == 0:
-                row.update({f"{name}_{s}": math.nan for s in ("mean", "std", "p5", "p95")})
-                continue
-            with np.errstate(invalid="ignore"):  # inf - inf inside percentile interpolation
-                row[f"{name}_mean"] = float(np.mean(finite))
-                row[f"{name}_std"] = float(np.std(finite)) if np.all(np.isfinite(finite)) \
-                    else math.nan
-                row[f"{name}_p5"] = float(np.percentile(finite, 5))
-                row[f"{name}_p95"] = float(np.percentile(finite, 95))
+    for positions in groups:
+        row = {k: column[positions[0]] for k, column in key_values.items()}
+        row["samples"] = len(positions)
+        row["diverged"] = int(failed[positions].sum())
+        group = np.ascontiguousarray(values[:, positions])  # a metric's samples contiguous
+        for name, statistics in zip(SUMMARY_METRICS, _sample_statistics(group)):
+            row.update({f"{name}_{s}": v for s, v in zip(("mean", "std", "p5", "p95"),
+                                                         statistics)})
         rows.append(row)
-    return pd.DataFrame(rows)  # groups in order of first appearance: scenario order
+    return pd.DataFrame(rows)
+
+
+def _sample_statistics(samples: np.ndarray) -> list[tuple[float, float, float, float]]:
+    """``(mean, std, p5, p95)`` of each row of ``samples`` (metric, sample), NaN left out.
+
+    The rows without NaN together, the others one by one; the same NumPy reductions along each
+    contiguous row either way. ``std`` is NaN when a value is infinite, every statistic when no
+    value is left.
+    """
+    statistics = [(math.nan,) * 4] * len(samples)
+    with np.errstate(invalid="ignore"):  # inf - inf inside std and percentile interpolation
+        clean = ~np.isnan(samples).any(axis=1)
+        for rows, block in [(np.flatnonzero(clean), samples[clean])] + [
+                ([i], samples[i, ~np.isnan(samples[i])][None, :]) for i in np.flatnonzero(~clean)]:
+            if block.size == 0:
+                continue
+            mean = np.mean(block, axis=1)
+            std = np.where(np.isfinite(block).all(axis=1), np.std(block, axis=1), math.nan)
+            p5, p95 = np.percentile(block, [5, 95], axis=1)
+            for i, values in zip(rows, zip(mean, std, p5, p95)):
+                statistics[i] = tuple(float(v) for v in values)
+    return statistics
 
 
 def write_summary(folder, metrics: pd.DataFrame) -> None:

@@ -265,3 +265,46 @@ objective = "objectives/quick.toml"
     gains = load_gains(configs / "gains" / "quick.toml")
     assert gains.provenance["source"] == "bluerov tune"
     assert "quick" in (tmp_path / "s" / "gains.csv").read_text()
+
+
+def test_summary_statistics_equal_numpys_on_each_group_with_nan_and_inf_left_in():
+    """summary_frame against the definition, group by group: NaN dropped, inf kept (the mean
+    inf, the std NaN), np.percentile's linear interpolation, groups in order of appearance."""
+    import numpy as np
+    import pandas as pd
+
+    from bluerov_cli.sweep import SUMMARY_METRICS, summary_frame
+
+    rng = np.random.default_rng(4)
+    n = 7 * 3 * 40
+    metrics = pd.DataFrame({"case": np.repeat(["b", "a", "c"], n // 3),
+                            "objective": "paper",
+                            "axis": np.tile(["surge", "sway", "yaw"], n // 3),
+                            "status": np.where(rng.uniform(size=n) < 0.05, "diverged", "ok")})
+    in_a, in_c = (metrics["case"] == "a").to_numpy(), (metrics["case"] == "c").to_numpy()
+    for k, name in enumerate(SUMMARY_METRICS):  # a: NaN (and inf in some), b: inf, c: neither
+        values = rng.lognormal(size=n)
+        values[in_a & (rng.uniform(size=n) < 0.05)] = np.nan
+        values[~in_c & (k % 2 == 0 or ~in_a) & (rng.uniform(size=n) < 0.03)] = np.inf
+        metrics[name] = values
+    metrics.loc[metrics["axis"] == "yaw", "overshoot_pct"] = np.nan  # a metric never defined
+    summary = summary_frame(metrics)
+
+    assert list(summary["case"]) == ["b"] * 3 + ["a"] * 3 + ["c"] * 3
+    checked = set()
+    for _, row in summary.iterrows():
+        group = metrics[(metrics["case"] == row["case"]) & (metrics["axis"] == row["axis"])]
+        assert row["samples"] == len(group)
+        assert row["diverged"] == (group["status"] != "ok").sum()
+        for name in SUMMARY_METRICS:
+            kept = group[name].dropna().to_numpy()
+            got = [row[f"{name}_{s}"] for s in ("mean", "std", "p5", "p95")]
+            if kept.size == 0:
+                assert np.isnan(got).all()
+                continue
+            with np.errstate(invalid="ignore"):
+                expected = [np.mean(kept), np.std(kept) if np.isfinite(kept).all() else np.nan,
+                            np.percentile(kept, 5), np.percentile(kept, 95)]
+            np.testing.assert_array_equal(got, expected)
+            checked.add(("inf" if np.isinf(kept).any() else "finite", kept.size == len(group)))
+    assert checked == {("inf", False), ("finite", False), ("inf", True), ("finite", True)}
