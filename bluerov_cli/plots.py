@@ -444,14 +444,17 @@ def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=Non
         ax.set_xlabel("current heading [deg]")
         ax.set_ylabel("current speed [m/s]")
         unit = rows["unit"].iloc[0] if "unit" in rows and len(rows) else ""
-        fig.colorbar(mesh, ax=ax, label=f"{metric} [{unit}]")
+        colorbar = fig.colorbar(mesh, ax=ax, label=f"{metric} [{unit}]")
+        colorbar.formatter.set_useOffset(False)  # values, not offsets from one
         ax.set_title(axis)
         for (r, c), v in np.ndenumerate(table.to_numpy(dtype=float)):
             ax.text(c + 0.5, r + 0.5, f"{v:.2g}" if np.isfinite(v) else "–", ha="center",
                     va="center", fontsize=7, color="w")
     fig.suptitle(title or f"median {metric} over speed × heading"
                  + (f" ({objective})" if objective else ""))
-    fig.tight_layout()
+    if axes is None:  # 300 cell labels: a tight layout would cost a whole extra draw
+        _fixed_margins(fig, left=0.75, right=0.75, top=0.7, bottom=0.6)
+        fig.subplots_adjust(wspace=0.38)
     return fig
 
 
