@@ -573,8 +573,9 @@ def sweep(
     workers: Annotated[int, typer.Option(help="Local worker processes.", min=1)] = 1,
     scheduler: Annotated[str | None, typer.Option(
         help="Dask scheduler address, e.g. tcp://host:8786.")] = None,
-    batch_size: Annotated[int, typer.Option(help="Scenarios per vectorised chunk.",
-                                            min=1)] = 1024,
+    batch_size: Annotated[int, typer.Option(
+        help="Most scenarios per vectorised chunk (the chunks are made equal in size).",
+        min=1)] = 1024,
     resume: Annotated[bool, typer.Option(help="Continue an interrupted sweep.")] = False,
     force: FORCE = False,
     quiet: QUIET = False,

@@ -137,8 +137,12 @@ def fingerprint(items) -> str:
 
 
 def chunk_ranges(n_items: int, batch_size: int) -> list[tuple[int, int]]:
-    """``[start, stop)`` of each chunk."""
-    return [(start, min(start + batch_size, n_items)) for start in range(0, n_items, batch_size)]
+    """``[start, stop)`` of each chunk: as few as chunks of at most ``batch_size`` allow, their
+    sizes equal within one, so that no chunk is a small remainder that leaves a worker idle
+    (10,000 scenarios at 1024: ten chunks of 1000, not nine of 1024 and one of 784)."""
+    n_chunks = -(-n_items // batch_size)
+    bounds = [n_items * i // n_chunks for i in range(n_chunks + 1)] if n_chunks else [0]
+    return list(zip(bounds[:-1], bounds[1:]))
 
 
 def run_chunk(items) -> tuple[str, str | None]:

@@ -308,3 +308,17 @@ def test_summary_statistics_equal_numpys_on_each_group_with_nan_and_inf_left_in(
             np.testing.assert_array_equal(got, expected)
             checked.add(("inf" if np.isinf(kept).any() else "finite", kept.size == len(group)))
     assert checked == {("inf", False), ("finite", False), ("inf", True), ("finite", True)}
+
+
+def test_chunks_cover_the_scenarios_in_order_in_sizes_equal_within_one():
+    from bluerov_cli.sweep import chunk_ranges
+
+    assert chunk_ranges(0, 5) == []
+    assert chunk_ranges(10000, 1024) == [(1000 * i, 1000 * (i + 1)) for i in range(10)]
+    for n, batch in [(1, 5), (6, 5), (2049, 1024), (7, 1), (1023, 1024), (4097, 7)]:
+        ranges = chunk_ranges(n, batch)
+        sizes = [stop - start for start, stop in ranges]
+        assert ranges[0][0] == 0 and ranges[-1][1] == n
+        assert all(a[1] == b[0] for a, b in zip(ranges, ranges[1:]))
+        assert len(ranges) == -(-n // batch) and max(sizes) <= batch
+        assert max(sizes) - min(sizes) <= 1
