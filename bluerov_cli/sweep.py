@@ -124,15 +124,29 @@ def expand(sweep: Sweep, gains_for: Callable) -> list[SweepItem]:
 
 
 def fingerprint(items) -> str:
-    """A digest of the expanded sweep: a resumed sweep must expand to the same scenarios."""
+    """A digest of the expanded sweep: a resumed sweep must expand to the same scenarios.
+
+    Each item contributes the text of one tuple of its fields; the fields that items share
+    (vehicle, current, gains, labels: the same objects) are turned into text once.
+    """
     digest = hashlib.sha256()
+    texts: dict = {}  # id of a shared object -> its text; the items keep the objects alive
+
+    def once(obj, text=repr):
+        if id(obj) not in texts:
+            texts[id(obj)] = text(obj)
+        return texts[id(obj)]
+
     for item in items:
         sc = item.scenario
-        digest.update(repr((sc.index, sc.name, sc.sample, sc.seed, sc.current, sc.noise_sigma,
-                            sc.setpoint, sc.initial_state, sc.duration_s, sc.dt_s,
-                            sc.record_interval_s, sc.anti_windup, sc.vehicle,
-                            sc.gains.matrix().tobytes(), sorted(item.labels.items()),
-                            item.keep_timeseries, item.linearisation)).encode())
+        fields = [repr(v) for v in (sc.index, sc.name, sc.sample, sc.seed)]
+        fields.append(once(sc.current))
+        fields += [repr(v) for v in (sc.noise_sigma, sc.setpoint, sc.initial_state, sc.duration_s,
+                                     sc.dt_s, sc.record_interval_s, sc.anti_windup)]
+        fields += [once(sc.vehicle), once(sc.gains, lambda g: repr(g.matrix().tobytes())),
+                   once(item.labels, lambda labels: repr(sorted(labels.items()))),
+                   repr(item.keep_timeseries), repr(item.linearisation)]
+        digest.update(f"({', '.join(fields)})".encode())  # repr of the tuple of the fields
     return digest.hexdigest()
 
 
