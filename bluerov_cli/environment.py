@@ -140,13 +140,13 @@ def current_step(speed_deviation, heading_deviation, a, speed_innovation, headin
 
 
 def current_velocity(speed_deviation, heading_deviation, a, innovation, mean, packed):
-    """Current velocity over a block of steps, from :func:`current_step` on rows (NumPy).
+    """Current velocity over a run of steps, from :func:`current_step` on rows (NumPy).
 
     Parameters
     ----------
     speed_deviation, heading_deviation : numpy.ndarray, shape (n,)
-        Deviations of speed [m/s] and direction [rad] before the block; updated in place to
-        those of its last step. Two arrays, not rows of one: the compiled engine's loop
+        Deviations of speed [m/s] and direction [rad] before the steps; updated in place to
+        those of the last. Two arrays, not rows of one: the compiled engine's loop
         vectorises only if what it updates in place cannot overlap.
     a : numpy.ndarray, shape (n,)
         ``exp(-dt/T_c)`` [-].
@@ -155,7 +155,7 @@ def current_velocity(speed_deviation, heading_deviation, a, innovation, mean, pa
     mean : numpy.ndarray, shape (2, n)
         Mean speed [m/s] and direction [rad].
     packed : numpy.ndarray, shape (b, 5, n)
-        Packed inputs of the block: the current's rows (``I_CURRENT_X``, ``I_CURRENT_Y``)
+        Packed inputs of the steps: the current's rows (``I_CURRENT_X``, ``I_CURRENT_Y``)
         are written [m/s].
     """
     for j in range(innovation.shape[0]):
@@ -273,6 +273,9 @@ class BatchEnvironment:
         """Row of step ``step`` in the window of inputs, filling that window first if needed."""
         start = step - step % self.window_steps
         if start != self._window_start:
+            following = 0 if self._window_start is None else self._window_start + self.window_steps
+            if start != following:  # the current's recursion only goes forward, step by step
+                raise ValueError(f"the inputs of step {step} were asked for out of order")
             self._fill_window(start)
         return step - start
 
@@ -290,8 +293,8 @@ class BatchEnvironment:
         self._window_start = start
 
     def _buffer(self, name, shape):
-        """A work array kept from block to block (zeros at first): fresh large arrays would
-        cost their page faults again at every block."""
+        """A work array kept from window to window (zeros at first): fresh large arrays would
+        cost their page faults again every time."""
         if name not in self._buffers:
             self._buffers[name] = np.zeros(shape)
         return self._buffers[name]

@@ -1,10 +1,11 @@
 """Sweeps: expand cases × objectives × grid × samples into scenarios, run them in chunks.
 
-Each chunk of ``batch_size`` scenarios is one vectorised RK4 run; its metrics (and the time series
-of the scenarios that keep them) are computed at once and written as a chunk file, so memory does
-not grow with the number of scenarios and an interrupted sweep resumes from its finished chunks.
-Chunks run in-process, on a local process pool or on a Dask cluster; a scenario's numbers depend
-only on its own inputs and random stream, never on the executor, the chunking or the order.
+Each chunk of at most ``batch_size`` scenarios is one vectorised RK4 run; its metrics (and the
+time series of the scenarios that keep them) are computed at once and written as a chunk file, so
+memory does not grow with the number of scenarios and an interrupted sweep resumes from its
+finished chunks. Chunks run in-process, on a local process pool or on a Dask cluster; a
+scenario's numbers depend only on its own inputs and random stream, never on the executor, the
+chunking or the order.
 """
 
 from __future__ import annotations
@@ -130,12 +131,19 @@ def fingerprint(items) -> str:
     (vehicle, current, gains, labels: the same objects) are turned into text once.
     """
     digest = hashlib.sha256()
-    texts: dict = {}  # id of a shared object -> its text; the items keep the objects alive
+    texts: dict = {}  # (id, how) -> (the object, kept so that its id is not reused; its text)
 
-    def once(obj, text=repr):
-        if id(obj) not in texts:
-            texts[id(obj)] = text(obj)
-        return texts[id(obj)]
+    def once(obj, how=repr):
+        key = (id(obj), how)
+        if key not in texts:
+            texts[key] = obj, how(obj)
+        return texts[key][1]
+
+    def gains_text(gains):
+        return repr(gains.matrix().tobytes())
+
+    def labels_text(labels):
+        return repr(sorted(labels.items()))
 
     for item in items:
         sc = item.scenario
@@ -143,8 +151,7 @@ def fingerprint(items) -> str:
         fields.append(once(sc.current))
         fields += [repr(v) for v in (sc.noise_sigma, sc.setpoint, sc.initial_state, sc.duration_s,
                                      sc.dt_s, sc.record_interval_s, sc.anti_windup)]
-        fields += [once(sc.vehicle), once(sc.gains, lambda g: repr(g.matrix().tobytes())),
-                   once(item.labels, lambda labels: repr(sorted(labels.items()))),
+        fields += [once(sc.vehicle), once(sc.gains, gains_text), once(item.labels, labels_text),
                    repr(item.keep_timeseries), repr(item.linearisation)]
         digest.update(f"({', '.join(fields)})".encode())  # repr of the tuple of the fields
     return digest.hexdigest()
@@ -225,7 +232,7 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
     folder : Path
         Final results folder.
     batch_size : int
-        Scenarios per chunk (one vectorised run each).
+        Most scenarios per chunk (one vectorised run each; :func:`chunk_ranges`).
     workers : int
         Local worker processes (1: in this process).
     scheduler : str, optional
@@ -248,15 +255,17 @@ def run_sweep(items, folder, *, batch_size=1024, workers=1, scheduler=None, resu
     state_path = staging / "sweep-state.toml"
     digest = fingerprint(items)
     ranges = chunk_ranges(len(items), batch_size)
-    state = {"fingerprint": digest, "batch_size": batch_size, "n_scenarios": len(items)}
+    # The chunk starts too: chunk files are named by number, so a resume must cut the same way.
+    state = {"fingerprint": digest, "batch_size": batch_size, "n_scenarios": len(items),
+             "chunk_starts": [start for start, _ in ranges]}
 
     if staging.exists() and resume and state_path.is_file():
         import tomllib
 
         previous = tomllib.loads(state_path.read_text())
-        if previous.get("fingerprint") != digest or previous.get("batch_size") != batch_size:
-            raise SimulationError(f"{staging}: the interrupted sweep had other scenarios or "
-                                  "another --batch-size; resume with the same ones, or --force")
+        if any(previous.get(key) != value for key, value in state.items()):
+            raise SimulationError(f"{staging}: the interrupted sweep had other scenarios or other "
+                                  "chunks (--batch-size); resume with the same ones, or --force")
     elif staging.exists():
         shutil.rmtree(staging)
     chunks_dir.mkdir(parents=True, exist_ok=True)

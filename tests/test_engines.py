@@ -1,4 +1,5 @@
-"""The compiled (numba) and NumPy engines evaluate the same source and give the same numbers."""
+"""The compiled (numba) and NumPy engines evaluate the same source and give the same numbers, but
+for the last bits of cos and sin (the compiled engine's polynomial)."""
 
 from dataclasses import replace
 
@@ -208,7 +209,7 @@ def test_compiled_draw_scaling_equals_numpys(width):
 
 def test_compiled_current_velocity_equals_numpys():
     """Same deviations bit for bit (the AR(1) recursion), velocities within the 2 ulp of the
-    compiled cos and sin."""
+    compiled cos and sin; a column's numbers do not depend on its lane."""
     from bluerov_cli import _kernels, environment
 
     rng = np.random.default_rng(5)
@@ -228,3 +229,9 @@ def test_compiled_current_velocity_equals_numpys():
     assert_allclose(runs["numba"][1], runs["numpy"][1], rtol=0,
                     atol=4 * np.finfo(float).eps * speed)
     assert not runs["numpy"][1][:, 2:].any()  # the noise rows are left alone
+    for k in range(n):  # a column alone: the same bits as in any lane of the batch
+        deviation = start[0, k:k + 1].copy(), start[1, k:k + 1].copy()
+        packed = np.zeros((b, 5, 1))
+        _kernels.current_velocity(*deviation, a[k:k + 1], innovation[:, :, k:k + 1].copy(),
+                                  mean[:, k:k + 1].copy(), packed)
+        assert np.array_equal(packed[:, :, 0], runs["numba"][1][:, :, k])

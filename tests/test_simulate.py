@@ -108,19 +108,44 @@ def test_scenario_streams_are_the_spawned_children_of_the_scenario_stream():
         np.testing.assert_array_equal(got, expected)
 
 
-@pytest.mark.parametrize("window_bytes", [960, 4000])
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+@pytest.mark.parametrize("window_bytes", [1600, 5000])  # 5 scenarios: 8, 25 steps
 def test_the_window_of_prepared_inputs_does_not_change_a_number(noisy_batch, monkeypatch,
-                                                                window_bytes):
+                                                                window_bytes, engine):
     """Inputs prepared 8 or 25 steps at a time (instead of a whole block of 1000), across 2.5
-    blocks of draws: the same bits. Batches of different sizes get different windows."""
-    from bluerov_cli import environment
+    blocks of draws: the same bits, for varying and constant currents, with and without noise.
+    Batches of different sizes get different windows."""
+    from bluerov_cli import dynamics, environment
 
+    if engine == "numba":
+        pytest.importorskip("numba")
+    monkeypatch.setattr(dynamics, "ENGINE", engine)
     scenarios = [replace(sc, duration_s=25.0) for sc in noisy_batch[:3]]
+    scenarios.append(replace(scenarios[0], current=CurrentModel(1.0, 30.0, 0.0), index=20))
+    scenarios.append(replace(scenarios[1], noise_sigma=(0.0, 0.0, 0.0), index=21))
     whole = simulate(scenarios)
     monkeypatch.setattr(environment, "WINDOW_BYTES", window_bytes)
-    assert environment.window_steps(1000, 3) < 100
+    assert environment.window_steps(1000, 5) == window_bytes // 200
     windowed = simulate(scenarios)
     assert np.array_equal(whole.data, windowed.data)
+
+
+def test_inputs_out_of_order_are_refused():
+    """The current's recursion only goes forward: skipping a window or going back is an error,
+    not other numbers."""
+    from bluerov_cli.environment import BatchEnvironment
+
+    def environment():
+        return BatchEnvironment([CurrentModel(1.0, 30.0, 0.1)], np.full((3, 1), 1e-3), seed=1,
+                                indices=[0], dt=0.01, block_steps=40)
+
+    inputs = environment()
+    assert inputs.window_steps == 40
+    inputs(0), inputs(39), inputs(40), inputs(45), inputs(41)  # in order, or within a window
+    with pytest.raises(ValueError, match="out of order"):
+        inputs(0)
+    with pytest.raises(ValueError, match="out of order"):
+        environment()(40)
 
 
 def test_window_steps_divide_the_block_and_fit_the_memory_bound():

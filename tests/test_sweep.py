@@ -322,3 +322,47 @@ def test_chunks_cover_the_scenarios_in_order_in_sizes_equal_within_one():
         assert all(a[1] == b[0] for a, b in zip(ranges, ranges[1:]))
         assert len(ranges) == -(-n // batch) and max(sizes) <= batch
         assert max(sizes) - min(sizes) <= 1
+
+
+def test_fingerprint_is_the_digest_of_each_items_fields(configs):
+    """The digest is sha256 over the repr of each item's tuple of fields, whatever is shared
+    between items; a changed field changes it."""
+    import hashlib
+    from dataclasses import replace
+
+    from bluerov_cli.config import load_sweep
+    from bluerov_cli.sweep import GainsResolver, expand, fingerprint
+
+    spec = load_sweep(configs / "sweeps" / "paper.toml")
+    items = expand(spec, GainsResolver(spec).gains_for)
+    digest = hashlib.sha256()
+    for item in items:
+        sc = item.scenario
+        digest.update(repr((sc.index, sc.name, sc.sample, sc.seed, sc.current, sc.noise_sigma,
+                            sc.setpoint, sc.initial_state, sc.duration_s, sc.dt_s,
+                            sc.record_interval_s, sc.anti_windup, sc.vehicle,
+                            sc.gains.matrix().tobytes(), sorted(item.labels.items()),
+                            item.keep_timeseries, item.linearisation)).encode())
+    assert fingerprint(items) == digest.hexdigest()
+    changed = items[:-1] + [replace(items[-1], keep_timeseries=not items[-1].keep_timeseries)]
+    assert fingerprint(changed) != fingerprint(items)
+
+
+def test_resume_refuses_chunks_cut_another_way(configs, tmp_path):
+    """Chunk files are numbered: a partial sweep whose chunks start elsewhere (the same
+    scenarios and --batch-size, cut differently) must not be resumed into duplicate rows."""
+    from bluerov_cli.config import dump_toml, load_sweep
+    from bluerov_cli.sweep import GainsResolver, expand, fingerprint
+
+    sweep = small_sweep(configs)  # 24 scenarios: chunks of 5 start at 0, 4, 9, 14, 19
+    spec = load_sweep(sweep)
+    items = expand(spec, GainsResolver(spec).gains_for)
+    partial = tmp_path / "run.partial"
+    (partial / "chunks").mkdir(parents=True)
+    (partial / "sweep-state.toml").write_text(dump_toml({
+        "fingerprint": fingerprint(items), "batch_size": 5, "n_scenarios": len(items),
+        "chunk_starts": [0, 5, 10, 15, 20]}))
+    result = invoke("sweep", sweep, "--out", tmp_path / "run", "--batch-size", 5, "--resume")
+    assert result.exit_code != 0
+    assert "other chunks" in result.output
+    assert not (tmp_path / "run").exists()
