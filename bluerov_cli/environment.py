@@ -171,15 +171,88 @@ def scale_draws(draws, scale, out):
     np.multiply(draws.transpose(1, 2, 0), scale, out=out)
 
 
-def scenario_streams(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """Current and noise generators of scenario ``index`` of a run seeded with ``seed``.
+def scenario_streams(seed: int, indices) -> list[tuple[np.random.Generator, np.random.Generator]]:
+    """Current and noise generators of each scenario ``k`` in ``indices`` of a run seeded with
+    ``seed``.
 
-    They are the children ``(index, 0)`` and ``(index, 1)`` of the scenario's stream
-    ``SeedSequence(seed, spawn_key=(index,))``, built directly (``spawn`` would give the same
-    sequences, at the cost of building the parent too).
+    They are PCG64 streams seeded by the children ``(k, 0)`` and ``(k, 1)`` of the scenario's
+    stream ``SeedSequence(seed, spawn_key=(k,))``: the words ``generate_state(4, uint64)`` of
+    ``SeedSequence(seed, spawn_key=(k, child))``. Those words are computed for all scenarios at
+    once (:func:`_seed_sequence_words`, NumPy's algorithm, tested against it): building each
+    ``SeedSequence`` costs some 35 µs, which at 60 s scenarios is 6 % of the run.
     """
-    return tuple(np.random.Generator(np.random.PCG64(
-        np.random.SeedSequence(seed, spawn_key=(index, child)))) for child in (0, 1))
+    indices = [int(k) for k in indices]
+    if seed < 0 or any(not 0 <= k < 2**32 for k in indices):  # not one word each: NumPy's own
+        return [tuple(np.random.Generator(np.random.PCG64(
+            np.random.SeedSequence(seed, spawn_key=(k, child)))) for child in (0, 1))
+            for k in indices]
+    keys = np.array([(k, child) for k in indices for child in (0, 1)], dtype=np.uint32)
+    generators = [np.random.Generator(np.random.PCG64(_PresetSeedSequence(words)))
+                  for words in _seed_sequence_words(seed, keys.reshape(-1, 2))]
+    return list(zip(generators[0::2], generators[1::2]))
+
+
+# numpy.random.SeedSequence's constants (numpy/random/bit_generator.pyx) and pool of 4 words.
+_INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38DED
+_MIX_MULT_L, _MIX_MULT_R, _XSHIFT, _POOL_SIZE = 0xCA01F9DD, 0x4973F715, 16, 4
+
+
+def _seed_sequence_words(seed: int, spawn_keys: np.ndarray) -> np.ndarray:
+    """``SeedSequence(seed, spawn_key=key).generate_state(4, np.uint64)`` of each row of
+    ``spawn_keys`` (m, 2), uint32: NumPy's mixing, on all the keys at once.
+
+    The seed's entropy is its 32-bit words from the lowest, padded with zeros to the pool size
+    (because there is a spawn key), followed by the key's words; each is hashed into the pool
+    and mixed with every other pool word, and the pool is hashed out into eight 32-bit words,
+    paired little-endian into four 64-bit words. Returns an (m, 4) uint64 array.
+    """
+    run = [(seed >> (32 * i)) & 0xFFFFFFFF for i in range(max(1, -(-seed.bit_length() // 32)))]
+    run += [0] * (_POOL_SIZE - len(run))
+    m = len(spawn_keys)
+    entropy = [np.full(m, word, dtype=np.uint32) for word in run]
+    entropy += [spawn_keys[:, 0].astype(np.uint32), spawn_keys[:, 1].astype(np.uint32)]
+    hash_const = _INIT_A  # a Python int: it evolves the same for every key
+
+    def hashmix(value):
+        nonlocal hash_const
+        value = value ^ np.uint32(hash_const)
+        hash_const = hash_const * _MULT_A & 0xFFFFFFFF
+        value = value * np.uint32(hash_const)  # uint32 arrays: products modulo 2^32
+        return value ^ (value >> np.uint32(_XSHIFT))
+
+    def mix(x, y):
+        result = np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y
+        return result ^ (result >> np.uint32(_XSHIFT))
+
+    pool = [hashmix(entropy[i]) for i in range(_POOL_SIZE)]
+    for source in range(_POOL_SIZE):
+        for target in range(_POOL_SIZE):
+            if source != target:
+                pool[target] = mix(pool[target], hashmix(pool[source]))
+    for source in range(_POOL_SIZE, len(entropy)):
+        for target in range(_POOL_SIZE):
+            pool[target] = mix(pool[target], hashmix(entropy[source]))
+
+    hash_const = _INIT_B
+    state = []
+    for i in range(8):
+        value = pool[i % _POOL_SIZE] ^ np.uint32(hash_const)
+        hash_const = hash_const * _MULT_B & 0xFFFFFFFF
+        value = value * np.uint32(hash_const)
+        state.append((value ^ (value >> np.uint32(_XSHIFT))).astype(np.uint64))
+    return np.stack([state[2 * i] | state[2 * i + 1] << np.uint64(32) for i in range(4)], axis=1)
+
+
+class _PresetSeedSequence(np.random.bit_generator.ISeedSequence):
+    """A seed sequence whose four 64-bit words are already known (PCG64 asks for no more)."""
+
+    def __init__(self, words: np.ndarray):
+        self.words = words
+
+    def generate_state(self, n_words, dtype=np.uint32):
+        if n_words != 4 or np.dtype(dtype) != np.uint64:
+            raise ValueError("a preset seed sequence holds four 64-bit words only")
+        return self.words.copy()
 
 
 class BatchEnvironment:
@@ -222,7 +295,7 @@ class BatchEnvironment:
         self.window_steps = window_steps(self.block_steps, n)
         self.seed = int(seed)
         self._kernels = compiled_kernels(engine)
-        streams = [scenario_streams(self.seed, i) for i in self.indices]
+        streams = scenario_streams(self.seed, self.indices)
         self._current_rngs = [s[0] for s in streams]
         self._noise_rngs = [s[1] for s in streams]
         self._noisy = np.any(self.noise_sigma > 0, axis=0)

@@ -98,14 +98,22 @@ def test_identical_scenarios_on_different_streams_differ(noisy_batch):
 
 def test_scenario_streams_are_the_spawned_children_of_the_scenario_stream():
     """DESIGN §3: scenario k draws from SeedSequence(seed, spawn_key=(k,)); its current and
-    noise streams are that sequence's two spawned children."""
+    noise streams are that sequence's two spawned children. The streams' seeds are computed
+    for all scenarios at once, so this checks them against NumPy's own over seeds of one to
+    seven 32-bit words and indices up to 2^32 - 1 (and past it, where NumPy's path is taken)."""
     from bluerov_cli.environment import scenario_streams
 
-    for seed, k in [(1, 0), (7, 12), (123456, 4095)]:
+    indices = [0, 1, 12, 4095, 2**31, 2**32 - 1]
+    for seed in [0, 1, 7, 123456, 2**32 - 1, 2**32, 2**64 + 5, 2**127, 2**128 + 3, 2**200 + 9]:
+        for k, streams in zip(indices, scenario_streams(seed, indices)):
+            expected = [np.random.default_rng(child).standard_normal(5)
+                        for child in np.random.SeedSequence(seed, spawn_key=(k,)).spawn(2)]
+            got = [rng.standard_normal(5) for rng in streams]
+            np.testing.assert_array_equal(got, expected)
+    for k, streams in zip([5, 2**32 + 7], scenario_streams(3, [5, 2**32 + 7])):
         expected = [np.random.default_rng(child).standard_normal(5)
-                    for child in np.random.SeedSequence(seed, spawn_key=(k,)).spawn(2)]
-        got = [rng.standard_normal(5) for rng in scenario_streams(seed, k)]
-        np.testing.assert_array_equal(got, expected)
+                    for child in np.random.SeedSequence(3, spawn_key=(k,)).spawn(2)]
+        np.testing.assert_array_equal([rng.standard_normal(5) for rng in streams], expected)
 
 
 @pytest.mark.parametrize("engine", ["numpy", "numba"])
