@@ -188,7 +188,7 @@ def scenario_streams(seed: int, indices) -> list[tuple[np.random.Generator, np.r
             for k in indices]
     keys = np.array([(k, child) for k in indices for child in (0, 1)], dtype=np.uint32)
     generators = [np.random.Generator(np.random.PCG64(_PresetSeedSequence(words)))
-                  for words in _seed_sequence_words(seed, keys.reshape(-1, 2))]
+                  for words in _seed_sequence_words(seed, keys)]
     return list(zip(generators[0::2], generators[1::2]))
 
 
