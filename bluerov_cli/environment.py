@@ -197,6 +197,23 @@ _INIT_A, _MULT_A, _INIT_B, _MULT_B = 0x43B0D7E5, 0x931E8875, 0x8B51F9DD, 0x58F38
 _MIX_MULT_L, _MIX_MULT_R, _XSHIFT, _POOL_SIZE = 0xCA01F9DD, 0x4973F715, 16, 4
 
 
+def _hasher(initial: int, multiplier: int):
+    """NumPy's ``hashmix`` on uint32 arrays, with its hash constant: it starts at ``initial``
+    and is multiplied by ``multiplier`` at each call, whatever the values, so one Python int
+    serves every key at once. ``SeedSequence`` hashes entropy into its pool with one such
+    sequence of constants and the pool out into the state words with another."""
+    hash_const = initial
+
+    def hash_words(value):
+        nonlocal hash_const
+        value = value ^ np.uint32(hash_const)
+        hash_const = hash_const * multiplier & 0xFFFFFFFF
+        value = value * np.uint32(hash_const)  # uint32 arrays: products modulo 2^32
+        return value ^ (value >> np.uint32(_XSHIFT))
+
+    return hash_words
+
+
 def _seed_sequence_words(seed: int, spawn_keys: np.ndarray) -> np.ndarray:
     """``SeedSequence(seed, spawn_key=key).generate_state(4, np.uint64)`` of each row of
     ``spawn_keys`` (m, 2), uint32: NumPy's mixing, on all the keys at once.
@@ -211,14 +228,7 @@ def _seed_sequence_words(seed: int, spawn_keys: np.ndarray) -> np.ndarray:
     m = len(spawn_keys)
     entropy = [np.full(m, word, dtype=np.uint32) for word in run]
     entropy += [spawn_keys[:, 0].astype(np.uint32), spawn_keys[:, 1].astype(np.uint32)]
-    hash_const = _INIT_A  # a Python int: it evolves the same for every key
-
-    def hashmix(value):
-        nonlocal hash_const
-        value = value ^ np.uint32(hash_const)
-        hash_const = hash_const * _MULT_A & 0xFFFFFFFF
-        value = value * np.uint32(hash_const)  # uint32 arrays: products modulo 2^32
-        return value ^ (value >> np.uint32(_XSHIFT))
+    hashmix = _hasher(_INIT_A, _MULT_A)
 
     def mix(x, y):
         result = np.uint32(_MIX_MULT_L) * x - np.uint32(_MIX_MULT_R) * y
@@ -233,13 +243,8 @@ def _seed_sequence_words(seed: int, spawn_keys: np.ndarray) -> np.ndarray:
         for target in range(_POOL_SIZE):
             pool[target] = mix(pool[target], hashmix(entropy[source]))
 
-    hash_const = _INIT_B
-    state = []
-    for i in range(8):
-        value = pool[i % _POOL_SIZE] ^ np.uint32(hash_const)
-        hash_const = hash_const * _MULT_B & 0xFFFFFFFF
-        value = value * np.uint32(hash_const)
-        state.append((value ^ (value >> np.uint32(_XSHIFT))).astype(np.uint64))
+    hash_out = _hasher(_INIT_B, _MULT_B)
+    state = [hash_out(pool[i % _POOL_SIZE]).astype(np.uint64) for i in range(8)]
     return np.stack([state[2 * i] | state[2 * i + 1] << np.uint64(32) for i in range(4)], axis=1)
 
 

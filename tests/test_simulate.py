@@ -103,17 +103,16 @@ def test_scenario_streams_are_the_spawned_children_of_the_scenario_stream():
     seven 32-bit words and indices up to 2^32 - 1 (and past it, where NumPy's path is taken)."""
     from bluerov_cli.environment import scenario_streams
 
-    indices = [0, 1, 12, 4095, 2**31, 2**32 - 1]
-    for seed in [0, 1, 7, 123456, 2**32 - 1, 2**32, 2**64 + 5, 2**127, 2**128 + 3, 2**200 + 9]:
-        for k, streams in zip(indices, scenario_streams(seed, indices)):
+    def assert_numpys_streams(seed, indices):
+        for k, streams in zip(indices, scenario_streams(seed, indices), strict=True):
             expected = [np.random.default_rng(child).standard_normal(5)
                         for child in np.random.SeedSequence(seed, spawn_key=(k,)).spawn(2)]
             got = [rng.standard_normal(5) for rng in streams]
             np.testing.assert_array_equal(got, expected)
-    for k, streams in zip([5, 2**32 + 7], scenario_streams(3, [5, 2**32 + 7])):
-        expected = [np.random.default_rng(child).standard_normal(5)
-                    for child in np.random.SeedSequence(3, spawn_key=(k,)).spawn(2)]
-        np.testing.assert_array_equal([rng.standard_normal(5) for rng in streams], expected)
+
+    for seed in [0, 1, 7, 123456, 2**32 - 1, 2**32, 2**64 + 5, 2**127, 2**128 + 3, 2**200 + 9]:
+        assert_numpys_streams(seed, [0, 1, 12, 4095, 2**31, 2**32 - 1])
+    assert_numpys_streams(3, [5, 2**32 + 7])
 
 
 @pytest.mark.parametrize("engine", ["numpy", "numba"])
