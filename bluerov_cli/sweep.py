@@ -18,12 +18,14 @@ import hashlib
 import math
 import multiprocessing
 import os
+import queue
 import re
 import signal
 import sys
 import threading
 import time
 import tomllib
+import uuid
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -315,8 +317,8 @@ def run_chunks(items, work, *, batch_size=1024, workers=1, client=None, resume=F
     resume : bool
         Keep the finished chunks of an interrupted sweep with the same expansion.
     progress : callable, optional
-        ``progress(scenarios_done, n_scenarios)``; within a chunk too (fractional), except on
-        Dask, where a chunk counts when it ends.
+        ``progress(scenarios_done, n_scenarios)``; within a chunk too (fractional), on every
+        executor (Dask workers send it as worker events).
 
     Raises
     ------
@@ -426,7 +428,7 @@ def _run_locked(items, work, ranges, state, *, workers, client, progress) -> Chu
         _warm_up(items[ranges[todo[0]][0]])
     chunks_start = time.perf_counter()
     if client is not None:
-        _run_dask(client, payloads, store)
+        _run_dask(client, payloads, store, report)
     elif workers > 1 and len(todo) > 1:
         _run_pool(workers, payloads, store, report)
     else:
@@ -655,12 +657,59 @@ def dask_client(address: str | None, timeout_s: float):
         yield client
 
 
-def _run_dask(client, payloads, store):
-    from dask.distributed import as_completed  # lazy: loaded with the client
+def _run_chunk_logging_progress(topic: str | None, chunk: int, items):
+    """:func:`run_chunk` on a Dask worker, its progress sent as worker events ``[chunk,
+    scenarios_done]`` of ``topic`` (at most one every :data:`PROGRESS_INTERVAL_S`; none
+    without a topic)."""
+    if topic is None:
+        return run_chunk(items)
+    from dask.distributed import get_worker  # lazy: only ever imported on a Dask worker
 
-    futures = {client.submit(run_chunk, items, pure=False): i for i, items in payloads.items()}
-    for future in as_completed(futures):
-        store(futures[future], future.result())
+    worker = get_worker()
+    last_sent = [-math.inf]
+
+    def report(done):
+        now = time.monotonic()
+        if now - last_sent[0] >= PROGRESS_INTERVAL_S:
+            last_sent[0] = now
+            worker.log_event(topic, [chunk, done])
+
+    return run_chunk(items, progress=report)
+
+
+def _run_dask(client, payloads, store, report=None):
+    """Run the chunks ``payloads`` (``{chunk: items}``) on the Dask cluster of ``client``,
+    calling ``store(chunk, result)`` as each ends and ``report(chunk, scenarios_done)`` of
+    those still running every :data:`PROGRESS_INTERVAL_S`, from the events their workers send
+    (:func:`_run_chunk_logging_progress`)."""
+    topic = None if report is None else f"bluerov-chunk-progress-{uuid.uuid4().hex}"
+    latest: dict = {}  # chunk -> scenarios done, as its worker last said
+
+    def note_event(event):  # called in the client's event loop: only record
+        chunk, done = event[1]
+        latest[chunk] = max(done, latest.get(chunk, 0.0))
+
+    if topic is not None:
+        client.subscribe_topic(topic, note_event)
+    finished: queue.SimpleQueue = queue.SimpleQueue()
+    pending = {}
+    try:
+        for i, items in payloads.items():
+            future = client.submit(_run_chunk_logging_progress, topic, i, items, pure=False)
+            future.add_done_callback(finished.put)
+            pending[future] = i
+        while pending:
+            try:
+                future = finished.get(timeout=PROGRESS_INTERVAL_S)
+            except queue.Empty:
+                future = None
+            if future is not None:
+                store(pending.pop(future), future.result())
+            for i in pending.values() if report is not None else ():
+                report(i, latest.get(i, 0.0))
+    finally:
+        if topic is not None:
+            client.unsubscribe_topic(topic)
 
 
 def summary_frame(metrics: pd.DataFrame) -> pd.DataFrame:

@@ -1,8 +1,10 @@
 """Progress reports: the bar's rate and times (:class:`bluerov_cli.console.Pace`), and sweeps
-that report within their chunks, in this process and from worker processes."""
+that report within their chunks, in this process, from worker processes and from Dask
+workers."""
 
 import multiprocessing
 import shutil
+import threading
 
 import pytest
 from conftest import ROOT
@@ -126,3 +128,52 @@ def test_the_nonlinear_selection_reports_within_its_chunks(items):
     done = [d for d, _ in reports]
     assert any(0 < d < len(scenarios) for d in done)
     assert done == sorted(done) and done[-1] == len(scenarios)
+
+
+def test_dask_reports_chunks_still_running(monkeypatch):
+    """As on the local pool: each fake chunk, on an in-process Dask worker, reports half its
+    scenarios as a worker event, then waits until the parent has been told so (it would wait
+    forever otherwise, and fail at the timeout: no timing involved)."""
+    distributed = pytest.importorskip("dask.distributed")
+    seen = {i: threading.Event() for i in range(2)}
+
+    def run_chunk(items, progress=None):
+        chunk = items[0]
+        progress(len(items) / 2)
+        assert seen[chunk].wait(timeout=120), "the parent never saw the chunk's progress"
+        return f"metrics {chunk}", None
+
+    monkeypatch.setattr(chunks, "run_chunk", run_chunk)
+    reported, stored = [], {}
+
+    def report(i, done):
+        reported.append((i, done))
+        if done == 2.0:
+            seen[i].set()
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        chunks._run_dask(client, {0: [0] * 4, 1: [1] * 4},
+                         lambda i, result: stored.update({i: result}), report)
+    assert stored == {0: ("metrics 0", None), 1: ("metrics 1", None)}
+    assert {(0, 2.0), (1, 2.0)} <= set(reported)
+    assert all(done <= 4 for _, done in reported)
+
+
+def test_a_dask_sweep_reports_within_its_chunk(items, tmp_path):
+    """The real chunk on a Dask worker process sends its events through a scheduler: the
+    reports never go backwards, end at every scenario, and the values are those without Dask
+    (how far into the chunk the first event is seen depends on timing: the fake chunks above
+    show that it is)."""
+    distributed = pytest.importorskip("dask.distributed")
+    reports = []
+    local = chunks.run_chunks(items, tmp_path / "local", batch_size=len(items))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        ran = chunks.run_chunks(items, tmp_path / "dask", batch_size=len(items), client=client,
+                                progress=lambda done, total: reports.append(done))
+    assert ran.metrics_csv == local.metrics_csv
+    assert reports[0] == 0 and reports[-1] == len(items)
+    assert reports == sorted(reports)
