@@ -91,10 +91,83 @@ def test_envelope_says_constant_and_labels_every_other_heading():
     fig = plots.plot_envelope(frame)
     surge, yaw = fig.axes[0], fig.axes[1]
     assert "constant: 1.8957" in yaw.get_title()
-    assert len(fig.axes) == 3  # two maps and one colour bar: none for the constant map
+    assert len(fig.axes) == 4  # two maps and their colour bars
+    assert constant_bar_labels(fig.axes[3]) == ["constant\n1.8957 m"]
+    assert len(set(np.ma.filled(yaw.collections[0].get_array(), np.nan).ravel())) == 1
     labels = [tick.get_text() for tick in surge.get_xticklabels()]
     assert labels == ["0", "", "30", "", "60", "", "90", "", "120", "", "150", "", "180"]
     assert len(surge.texts) == 7 * 13 and not yaw.texts  # no repeated label on one colour
+    plt.close(fig)
+
+
+def constant_bar_labels(ax) -> list[str]:
+    """The tick labels of a colour bar's axes."""
+    return [tick.get_text() for tick in ax.yaxis.get_ticklabels()]
+
+
+def sensitivity_frame(n_bandwidths=13, n_margins=9, time_domain=True):
+    """A sensitivity grid of the shipped size (13 bandwidths × 9 phase margins), values of
+    the widths the real ones print with (``-18.3``, ``0.454``, ``∞``)."""
+    rows = []
+    for b in np.geomspace(0.2, 2.0, n_bandwidths):
+        for m in np.linspace(30.0, 70.0, n_margins):
+            row = {"axis": "surge", "bandwidth_target_rad_s": b, "phase_margin_target_deg": m,
+                   "designed": True, "rise_time_s": 1.0 / b, "settling_time_s": 40.0 / b,
+                   "overshoot_pct": 70.0 - m / 3, "gain_margin_db": (m - 50.0) * b,
+                   "ms": 1.0 + b / 2}
+            if time_domain:
+                row.update({"td_rise_time_s": 1.1 / b, "td_overshoot_pct": 80.0 - m / 3,
+                            "td_settling_time_s": math.inf if b < 0.5 else 45.0 / b})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def drawn_extents(fig, artists):
+    renderer = fig.canvas.get_renderer()
+    return [a.get_window_extent(renderer) for a in artists if a.get_visible() and a.get_text()]
+
+
+def assert_no_overlap(boxes, what):
+    for k, box in enumerate(boxes):
+        others = [o for o in boxes[k + 1:] if box.overlaps(o)]
+        assert not others, f"{what}: {box} overlaps {others[0]}"
+
+
+def assert_readable(fig, maps):
+    """Maps side by side within the widest figure, each map's cell labels and tick labels
+    clear of one another (their extents as drawn do not overlap)."""
+    fig.canvas.draw()
+    assert fig.get_size_inches()[0] <= parts.FIGURE_MAX_WIDTH_IN + 1e-9
+    for ax in maps:
+        assert_no_overlap(drawn_extents(fig, ax.texts), f"cell labels of {ax.get_title()!r}")
+        for axis in (ax.xaxis, ax.yaxis):
+            assert_no_overlap(drawn_extents(fig, axis.get_ticklabels()), "tick labels")
+
+
+def test_the_shipped_envelope_wraps_its_maps_into_rows_and_reads():
+    """The shipped envelope's 7 speeds × 13 headings, three axes: one map per row (three side
+    by side were 23 in wide), every label clear of the next."""
+    frame = envelope_metrics(lambda i, j: 0.004 + 0.0013 * i * j)
+    sway = frame[frame["axis"] == "surge"].assign(axis="sway")
+    frame = pd.concat([frame, sway], ignore_index=True)
+    fig = plots.plot_envelope(frame)
+    maps = [ax for ax in fig.axes if ax.get_xlabel()]
+    assert len(maps) == 3 and len({ax.get_position().y0 for ax in maps}) == 3
+    assert_readable(fig, maps)
+    assert any(len(t.get_text()) == 6 for ax in maps for t in ax.texts)  # '0.0056' at least
+    plt.close(fig)
+
+
+def test_sensitivity_maps_pair_linear_and_nonlinear_two_by_row_and_read():
+    fig = plots.plot_sensitivity_heatmaps(sensitivity_frame())
+    maps = [ax for ax in fig.axes if ax.get_xlabel()]
+    titles = [ax.get_title().split("\n")[0] for ax in maps]
+    assert titles == ["rise time [s]", "nonlinear rise time [s]", "settling time [s]",
+                      "nonlinear settling time [s]", "overshoot [%]", "nonlinear overshoot [%]",
+                      "gain margin [dB]", "peak sensitivity Ms (linear) [-]"]
+    rows = sorted({round(ax.get_position().y0, 6) for ax in maps})
+    assert len(rows) == 4  # two maps to a row
+    assert_readable(fig, maps)
     plt.close(fig)
 
 
@@ -104,7 +177,7 @@ def test_a_varying_envelope_has_a_colour_bar():
     plt.close(fig)
 
 
-def test_sensitivity_map_of_a_constant_quantity_has_no_colour_bar():
+def test_sensitivity_map_of_a_constant_quantity_has_a_colour_bar_that_says_so():
     bandwidths, margins = np.geomspace(0.2, 2.0, 5), np.linspace(30.0, 70.0, 3)
     frame = pd.DataFrame([{"axis": "surge", "bandwidth_target_rad_s": b,
                            "phase_margin_target_deg": m, "designed": True,
@@ -116,7 +189,9 @@ def test_sensitivity_map_of_a_constant_quantity_has_no_colour_bar():
     frame["gain_margin_db"] = -3.25
     fig2 = plots.plot_sensitivity_heatmaps(frame)
     assert "gain margin [dB]\nconstant: -3.25" in [ax.get_title() for ax in fig2.axes]
-    assert len(fig2.axes) == len(fig.axes) - 1  # one colour bar fewer
+    assert len(fig2.axes) == len(fig.axes)  # a colour bar each, the constant one saying so
+    labels = [constant_bar_labels(ax) for ax in fig2.axes]
+    assert labels.count(["constant\n-3.25"]) == 1
     plt.close(fig)
     plt.close(fig2)
 

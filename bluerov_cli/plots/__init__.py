@@ -19,13 +19,15 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: 
 
 from bluerov_cli import results  # noqa: E402
 from bluerov_cli.metrics import setpoint_response  # noqa: E402
-from bluerov_cli.plots.parts import FIGURE_FORMATS as FIGURE_FORMATS  # noqa: E402 (re-exported)
 from bluerov_cli.plots.parts import (  # noqa: E402
+    CONSTANT_COLOURS,
     TRANSIENT_S,
     category_ticks,
     cell_text,
+    constant_norm,
     constant_panel,
     constant_value,
+    facet_grid,
     finish_time_grid,
     fixed_margins,
     label_time_columns,
@@ -38,6 +40,7 @@ from bluerov_cli.plots.parts import (  # noqa: E402
     transient_length,
     write_all,
 )
+from bluerov_cli.plots.parts import FIGURE_FORMATS as FIGURE_FORMATS  # noqa: E402 (re-exported)
 from bluerov_cli.plots.parts import save as save  # noqa: E402 (re-exported: the report's figures)
 
 POSITION_LABELS = {"x": "x [m]", "y": "y [m]", "psi": "heading [deg]"}
@@ -559,14 +562,19 @@ def plot_monte_carlo(series, case: str, objective: str, *, axes=None, title=None
         transient_s)
 
 
-ENVELOPE_CELL_IN = 0.42
-"""Width of a cell of the envelope map [in]: room for six characters of its label."""
+ENVELOPE_CELL_IN = (0.55, 0.36)
+"""Width and height of a cell of the envelope map [in]: room for its six-character label at
+:data:`MAP_LABEL_PT`."""
+
+MAP_LABEL_PT = 7.0
+"""Size of the labels in the cells of maps [pt]."""
 
 
 def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=None, axes=None,
                   title=None):
-    """Median of a metric over current speed × heading, one map per axis; a map whose values
-    are all the same is drawn in one colour and says so."""
+    """Median of a metric over current speed × heading, one map per axis, wrapped into rows
+    (:func:`~bluerov_cli.plots.parts.facet_grid`); a map whose values are all the same is
+    drawn in one colour and its title and colour bar say so."""
     frame = metrics if objective is None else metrics[metrics["objective"] == objective]
     axes_names = [a for a in ("surge", "sway", "yaw") if a in set(frame["axis"])]
     tables = {axis: frame[frame["axis"] == axis].pivot_table(
@@ -575,10 +583,9 @@ def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=Non
     columns = max((t.shape[1] for t in tables.values()), default=1)
     rows = max((t.shape[0] for t in tables.values()), default=1)
     if axes is None:
-        width = max(4.6, ENVELOPE_CELL_IN * columns + 2.2)
-        fig, panels = plt.subplots(1, len(axes_names), squeeze=False,
-                                   figsize=(width * len(axes_names), max(3.8, 0.4 * rows + 2.0)))
-        panels = panels[0]
+        cell_width, cell_height = ENVELOPE_CELL_IN
+        fig, panels = facet_grid(len(axes_names), max(4.6, cell_width * columns + 2.6),
+                                 max(3.2, cell_height * rows + 1.5))
     else:
         panels = np.ravel(axes)
         fig = panels[0].figure
@@ -587,11 +594,10 @@ def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=Non
         values = table.to_numpy(dtype=float)
         unit = frame.loc[frame["axis"] == axis, "unit"].iloc[0] if "unit" in frame else ""
         constant = constant_value(values)
-        norm = None
+        colours, norm = plt.get_cmap("viridis").with_extremes(bad="0.85"), None
         if constant is not None:  # one colour: the value itself where there is one
             values = np.where(np.isnan(values), np.nan, constant)
-            norm = Normalize(constant - 1.0, constant + 1.0)
-        colours = plt.get_cmap("viridis").with_extremes(bad="0.85")
+            colours, norm = CONSTANT_COLOURS, constant_norm(constant)
         mesh = ax.pcolormesh(np.arange(table.shape[1] + 1), np.arange(table.shape[0] + 1),
                              np.ma.masked_invalid(values), cmap=colours, norm=norm,
                              shading="flat")
@@ -607,13 +613,14 @@ def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=Non
         colorbar.formatter.set_useOffset(False)  # values, not offsets from one
         ax.set_title(axis)
         for (r, c), v in np.ndenumerate(values):
-            ax.text(c + 0.5, r + 0.5, cell_text(v), ha="center", va="center", fontsize=6,
+            ax.text(c + 0.5, r + 0.5, cell_text(v), ha="center", va="center",
+                    fontsize=MAP_LABEL_PT,
                     color=text_colour(colours(mesh.norm(v))) if np.isfinite(v) else "k")
     fig.suptitle(title or f"median {metric} over speed × heading"
                  + (f" ({objective})" if objective else ""))
     if axes is None:  # 300 cell labels: a tight layout would cost a whole extra draw
-        fixed_margins(fig, left=0.75, right=0.75, top=0.8, bottom=0.6)
-        fig.subplots_adjust(wspace=0.38)
+        fixed_margins(fig, left=0.8, right=0.2, top=0.85, bottom=0.6, hspace=0.55,
+                      wspace=0.45)
     return fig
 
 
@@ -908,44 +915,48 @@ def _heatmap(ax, bandwidths, margins, values, *, cmap, norm, annotate=True, labe
     ax.set_xlim(x_edges[0], x_edges[-1])
     ax.set_ylim(y_edges[0], y_edges[-1])
     ax.grid(False)
-    size = 6 if values.size <= 130 else 5
     if annotate and values.size <= 300:
         for (i, j), v in np.ndenumerate(values):
             colour = "k" if np.isnan(v) else text_colour(colours(norm(shown[i, j])))
             ax.text(bandwidths[i], margins[j], cell_text(labels[i, j], 3), ha="center",
-                    va="center",
-                    fontsize=size, color=colour)
+                    va="center", fontsize=MAP_LABEL_PT if values.size <= 130 else 6,
+                    color=colour)
     ax.set_xlabel("bandwidth [rad/s]")
     ax.set_ylabel("phase margin [deg]")
     return mesh
 
 
+HEATMAP_CELL_IN = (0.4, 0.3)
+"""Width and height of a cell of a sensitivity map [in]: room for its five-character label."""
+
+
 def plot_sensitivity_heatmaps(frame, *, axes=None, title=None):
-    """The four metrics of Figures 9-12 as maps over bandwidth × phase margin.
+    """The four metrics of Figures 9-12 as maps over bandwidth × phase margin, two side by
+    side.
 
     Colour runs from dark (worse) to yellow (better) for every metric; grey cells have no PID,
-    '∞' marks a loop that never settles or has no phase crossing. With time-domain columns a
-    second row shows the nonlinear run's rise time, settling time and overshoot on the same
-    colour scale as the linear ones above them, and the linear peak sensitivity ``Ms``.
+    '∞' marks a loop that never settles or has no phase crossing. With time-domain columns
+    the nonlinear run's rise time, settling time and overshoot are each beside the linear one,
+    on the same colour scale, and the linear peak sensitivity ``Ms`` beside the gain margin
+    (eight maps; four otherwise).
     """
     has_td = any(f"td_{c}" in frame and np.isfinite(frame[f"td_{c}"].to_numpy(dtype=float)).any()
                  for c in ("rise_time_s", "settling_time_s", "overshoot_pct"))
-    rows = 2
-    cols = 4 if has_td else 2
-    if axes is None:
-        cells = frame["bandwidth_target_rad_s"].nunique()  # room for each cell's label
-        fig, grid = plt.subplots(rows, cols, figsize=(max(5.4, 0.36 * cells + 1.2) * cols,
-                                                      4.3 * rows), squeeze=False)
-    else:
-        grid = np.asarray(axes).reshape(rows, cols)
-        fig = grid[0, 0].figure
-    panels = list(grid.ravel())
     linear = list(SENSITIVITY_METRICS.values())
     jobs = [(column, label, higher, column) for column, label, higher in linear]
-    if has_td:
-        jobs += [(f"td_{column}", f"nonlinear {label}", higher, column)
-                 for column, label, higher in linear[:3]]
-        jobs.append(("ms", "peak sensitivity Ms (linear) [-]", False, "ms"))
+    if has_td:  # each nonlinear map beside its linear one, Ms beside the gain margin
+        jobs = [job for (column, label, higher, _), nonlinear in zip(jobs, [
+            (f"td_{column}", f"nonlinear {label}", higher, column)
+            for column, label, higher in linear[:3]]
+            + [("ms", "peak sensitivity Ms (linear) [-]", False, "ms")])
+            for job in ((column, label, higher, column), nonlinear)]
+    if axes is None:
+        width = HEATMAP_CELL_IN[0] * frame["bandwidth_target_rad_s"].nunique() + 1.8
+        height = HEATMAP_CELL_IN[1] * frame["phase_margin_target_deg"].nunique() + 1.6
+        fig, panels = facet_grid(len(jobs), max(5.4, width), max(3.4, height), max_columns=2)
+    else:
+        panels = list(np.ravel(axes))
+        fig = panels[0].figure
     for ax, (column, label, higher, scale_of) in zip(panels, jobs):
         bandwidths, margins, labels = _grid_table(frame, column)
         # MATLAB's gain margin is signed (negative: a reduction margin); its distance from
@@ -955,8 +966,7 @@ def plot_sensitivity_heatmaps(frame, *, axes=None, title=None):
         constant = constant_value(labels)  # said with its sign
         if constant is not None:  # one colour: the value itself where there is one
             _heatmap(ax, bandwidths, margins, np.where(np.isnan(values), np.nan, constant),
-                     cmap="viridis",
-                     norm=Normalize(constant - 1.0, constant + 1.0), annotate=False)
+                     cmap=CONSTANT_COLOURS, norm=constant_norm(constant), annotate=False)
             constant_panel(ax, label, constant)
             continue
         pool = [frame[scale_of].to_numpy(dtype=float)]

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.colors import ListedColormap, Normalize
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
@@ -276,9 +277,42 @@ def constant_value(values) -> float | None:
 
 
 def constant_panel(ax, label: str, value: float, unit: str = "") -> None:
-    """Title of a map drawn in one colour, in place of its colour bar."""
-    ax.set_title(f"{label}\nconstant: {value:.5g}{' ' + unit if unit else ''}",
-                 fontsize=9)
+    """Title of a map drawn in one colour (:data:`CONSTANT_COLOURS`, norm
+    :func:`constant_norm`), and its colour bar: one colour, one tick that says the value is
+    constant."""
+    text = f"{value:.5g}{' ' + unit if unit else ''}"
+    ax.set_title(f"{label}\nconstant: {text}", fontsize=9)
+    mappable = plt.cm.ScalarMappable(norm=constant_norm(value), cmap=CONSTANT_COLOURS)
+    bar = ax.figure.colorbar(mappable, ax=ax, pad=0.02)
+    bar.set_ticks([value], labels=[f"constant\n{text}"])
+
+
+CONSTANT_COLOURS = ListedColormap([plt.get_cmap("viridis")(0.5)]).with_extremes(bad="0.85")
+"""The one colour of a constant map (grey where there is no value)."""
+
+
+def constant_norm(value: float) -> Normalize:
+    """A colour scale with ``value`` in its middle (a constant map's)."""
+    return Normalize(value - 1.0, value + 1.0)
+
+
+FIGURE_MAX_WIDTH_IN = 14.0
+"""Widest figure of side-by-side maps [in] (1540 px at 110 dpi, a screen's width); more maps
+wrap into rows."""
+
+
+def facet_grid(n: int, panel_width_in: float, panel_height_in: float, *, max_columns=None):
+    """A figure of ``n`` panels of about ``panel_width_in`` × ``panel_height_in`` [in], as many
+    side by side as :data:`FIGURE_MAX_WIDTH_IN` allows (at most ``max_columns``), the others
+    wrapped into rows; returns the figure and its ``n`` axes, row by row."""
+    columns = max(1, min(n, max_columns or n, int(FIGURE_MAX_WIDTH_IN // panel_width_in)))
+    rows = -(-n // columns)
+    fig, grid = plt.subplots(rows, columns, squeeze=False,
+                             figsize=(panel_width_in * columns, panel_height_in * rows))
+    panels = list(grid.ravel())
+    for ax in panels[n:]:  # the last row's empty places
+        ax.remove()
+    return fig, panels[:n]
 
 
 MAX_TICK_LABELS = 8
