@@ -16,6 +16,7 @@ from signal import SIGTERM
 import typer
 from rich.console import Console
 from rich.markup import escape
+from rich.measure import Measurement
 from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn
 from rich.table import Table as RichTable
 from rich.text import Text
@@ -30,9 +31,9 @@ out = Console()
 
 
 class Table(RichTable):
-    """rich's table with the title and column headers taken as text, not markup (so that units
-    in brackets, ``rise [s]``, are shown), and columns that wrap their text instead of cutting
-    it at the terminal's width."""
+    """rich's table with the title, column headers and cells taken as text, not markup (so
+    that units in brackets, ``rise [s]``, are shown), and columns that wrap their text instead
+    of cutting it at the terminal's width, between words where the words fit."""
 
     def __init__(self, *args, title=None, **kwargs):
         super().__init__(*args, title=None if title is None else escape(title), **kwargs)
@@ -46,7 +47,47 @@ class Table(RichTable):
         for column, cell in zip(self.columns, cells):
             if column.justify == "right" and isinstance(cell, str) and "\n" not in cell:
                 column.min_width = max(column.min_width or 0, len(cell))
-        super().add_row(*cells, **kwargs)
+        super().add_row(*(escape(cell) if isinstance(cell, str) else cell for cell in cells),
+                        **kwargs)
+
+    def __rich_console__(self, console, options):
+        # rich narrows the widest columns first when a table is too wide, cutting words that
+        # would fit ("settli / ng"); give each column its longest word, then share the rest.
+        widths = self._word_widths(console, options)
+        saved = [column.width for column in self.columns]
+        for column, width in zip(self.columns, widths or ()):
+            column.width = width
+        try:
+            yield from super().__rich_console__(console, options)
+        finally:
+            for column, width in zip(self.columns, saved):
+                column.width = width
+
+    def _word_widths(self, console, options) -> list[int] | None:
+        """Each column's text width when the table is too wide for ``options.max_width`` and
+        its columns' longest words fit: the longest word, then the rest of the width shared
+        in proportion to what each column would take more (None otherwise: rich's widths)."""
+        columns = self.columns
+        if not columns or any(column.width is not None for column in columns):
+            return None
+        lows, highs = [], []
+        for column in columns:
+            sizes = [Measurement.get(console, options, cell)
+                     for cell in [column.header, *column.cells]]
+            high = max(size.maximum for size in sizes)
+            low = high if column.no_wrap else max(max(size.minimum for size in sizes),
+                                                  column.min_width or 0)
+            lows.append(min(low, high))
+            highs.append(high)
+        _, right, _, left = self.padding
+        padding = (left + right) * len(columns) - (0 if self.pad_edge else left + right)
+        borders = (len(columns) - 1 + 2 * self.show_edge) if self.box else 0
+        room = options.max_width - padding - borders
+        if sum(highs) <= room or sum(lows) > room:
+            return None
+        spare, wants = room - sum(lows), [h - lo for h, lo in zip(highs, lows)]
+        shares = [spare * want // sum(wants) for want in wants]
+        return [low + share for low, share in zip(lows, shares)]
 
 
 def fail(message: str, code: int) -> typer.Exit:
@@ -244,21 +285,21 @@ def fmt(value, digits=4):
 
 def print_metrics(frame, *, title):
     """Median over the samples of each metric of
-    :data:`bluerov_cli.metric_registry.RUN_COLUMNS`, per axis."""
+    :data:`bluerov_cli.metric_registry.RUN_COLUMNS`, per axis, the axis's unit beside its name
+    (a column of its own would leave too little of 80 columns for the headers' whole words)."""
     from bluerov_cli.metric_registry import RUN_COLUMNS  # lazy: NumPy, for start-up time
 
     table = Table(title=title, title_justify="left")
-    table.add_column("axis")
+    table.add_column("axis [unit]")
     for label in RUN_COLUMNS.values():
         table.add_column(label, justify="right")
-    table.add_column("unit")
     grouped = frame.groupby("axis", sort=False)
     for axis in AXES:
         if axis not in grouped.groups:
             continue
         rows = grouped.get_group(axis)
-        table.add_row(axis, *[f"{rows[c].median():.4g}" for c in RUN_COLUMNS],
-                      rows["unit"].iloc[0])
+        table.add_row(f"{axis} [{rows['unit'].iloc[0]}]",
+                      *[f"{rows[c].median():.4g}" for c in RUN_COLUMNS])
     out.print(table)
 
 

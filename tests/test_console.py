@@ -1,5 +1,8 @@
 """Terminal tables (bluerov_cli.console.Table): units in headers, numbers whole at 80 columns."""
 
+import re
+
+import pandas as pd
 from rich.console import Console
 
 from bluerov_cli.console import Table
@@ -25,4 +28,28 @@ def test_numbers_keep_their_width_and_headers_wrap_instead():
     assert "gains [N/m]" in text and "[rad/s]" in text  # brackets are text, not markup
     row = next(line for line in text.splitlines() if "surge" in line)
     assert all(value in row for value in values)
+    assert max(len(line) for line in text.splitlines()) <= 80
+
+
+def test_the_run_table_keeps_every_header_word_whole_at_80_columns(monkeypatch):
+    """``bluerov run``'s table of every metric at 80 columns: no header word is cut in two
+    ("settli / ng"), every number is whole, and each axis says its unit."""
+    from bluerov_cli import console as terminal
+    from bluerov_cli.metric_registry import RUN_COLUMNS
+
+    rows = [{"axis": axis, "unit": unit, **{column: 1234.5678 for column in RUN_COLUMNS}}
+            for axis, unit in (("surge", "m"), ("sway", "m"), ("yaw", "deg"))]
+    screen = Console(width=80, record=True, color_system=None)
+    monkeypatch.setattr(terminal, "out", screen)
+    terminal.print_metrics(pd.DataFrame(rows), title="base case: median over 1 sample(s)")
+    text = screen.export_text()
+    header = text.split("┡")[0]
+    words = set(re.findall(r"[^\s┃┏┓━┳]+", header))
+    for heading in ["axis [unit]", *RUN_COLUMNS.values()]:
+        for word in heading.split():
+            assert word in words, f"{word!r} of {heading!r} is cut: {header}"
+    body = text.split("┡")[1]
+    cells = re.findall(r"[^\s│└┘─┴]+", body)
+    assert cells.count("[m]") == 2 and cells.count("[deg]") == 1  # as text, not markup
+    assert cells.count("1235") == 3 * len(RUN_COLUMNS)
     assert max(len(line) for line in text.splitlines()) <= 80
