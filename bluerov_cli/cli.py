@@ -193,7 +193,7 @@ WORKERS = Annotated[int, typer.Option(
     help="Local worker processes (the numbers do not depend on them).", min=1)]
 SCHEDULER = Annotated[str | None, typer.Option(
     help="Dask scheduler address, e.g. tcp://host:8786 (the numbers do not depend on it) "
-    "[default: none, local --workers].")]
+    "[default: none, local --workers].", metavar="<ADDRESS>")]
 SCHEDULER_TIMEOUT = Annotated[float, typer.Option(
     help="How long to wait for --scheduler to answer before giving up [s].", min=0.0)]
 RESUME = Annotated[bool, typer.Option("--resume", help="Continue an interrupted sweep from its "

@@ -82,6 +82,7 @@ def test_help_lists_every_options_choices_and_default(name):
     result = invoke(name, "--help", env=WIDE)
     assert result.exit_code == 0, result.output
     assert "<bool>" not in result.output  # flags take no value
+    assert "<str>" not in result.output  # a free text says what it is (<ADDRESS>, <FILE>)
     rows = option_rows(result.output)
     for param in command.params:
         if param.param_type_name != "option" or param.hidden:
