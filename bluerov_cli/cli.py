@@ -713,7 +713,7 @@ def _print_differences(result, samples: int) -> None:
             heading = RUN_COLUMNS[row.metric]
             half = row.high - row.mean_difference  # the t interval is symmetric
             table.add_row(row.axis,
-                          escape(heading if "[" in heading else f"{heading} [{row.unit}]"),
+                          heading if "[" in heading else f"{heading} [{row.unit}]",
                           fmt(row.reference_mean, 3), fmt(row.candidate_mean, 3),
                           f"{fmt(row.mean_difference, 3)} ± {fmt(half, 2)}", row.verdict)
         out.print(table)

@@ -64,30 +64,34 @@ class Table(RichTable):
                 column.width = width
 
     def _word_widths(self, console, options) -> list[int] | None:
-        """Each column's text width when the table is too wide for ``options.max_width`` and
-        its columns' longest words fit: the longest word, then the rest of the width shared
-        in proportion to what each column would take more (None otherwise: rich's widths)."""
+        """Each column's text width when the table is too wide for ``options.max_width``: the
+        longest word of its header and cells, or where those do not all fit, of its cells
+        (the header then folds), and the rest of the width shared in proportion to what each
+        column would take more. None where even the cells' words do not fit (rich's widths)."""
         columns = self.columns
         if not columns or any(column.width is not None for column in columns):
             return None
-        lows, highs = [], []
+        headers, cells, highs = [], [], []
         for column in columns:
-            sizes = [Measurement.get(console, options, cell)
-                     for cell in [column.header, *column.cells]]
-            high = max(size.maximum for size in sizes)
-            low = high if column.no_wrap else max(max(size.minimum for size in sizes),
-                                                  column.min_width or 0)
-            lows.append(min(low, high))
+            header = Measurement.get(console, options, column.header)
+            sizes = [Measurement.get(console, options, cell) for cell in column.cells]
+            high = max([header.maximum] + [size.maximum for size in sizes])
+            low = high if column.no_wrap else max([column.min_width or 0]
+                                                  + [size.minimum for size in sizes])
+            headers.append(min(high, max(low, header.minimum)))
+            cells.append(min(high, max(low, 1)))
             highs.append(high)
         _, right, _, left = self.padding
         padding = (left + right) * len(columns) - (0 if self.pad_edge else left + right)
         borders = (len(columns) - 1 + 2 * self.show_edge) if self.box else 0
         room = options.max_width - padding - borders
-        if sum(highs) <= room or sum(lows) > room:
+        if sum(highs) <= room:
             return None
-        spare, wants = room - sum(lows), [h - lo for h, lo in zip(highs, lows)]
-        shares = [spare * want // sum(wants) for want in wants]
-        return [low + share for low, share in zip(lows, shares)]
+        lows = next((lows for lows in (headers, cells) if sum(lows) <= room), None)
+        if lows is None:
+            return None
+        spare, wants = room - sum(lows), [high - low for high, low in zip(highs, lows)]
+        return [low + spare * want // sum(wants) for low, want in zip(lows, wants)]
 
 
 def fail(message: str, code: int) -> typer.Exit:

@@ -53,3 +53,25 @@ def test_the_run_table_keeps_every_header_word_whole_at_80_columns(monkeypatch):
     assert cells.count("[m]") == 2 and cells.count("[deg]") == 1  # as text, not markup
     assert cells.count("1235") == 3 * len(RUN_COLUMNS)
     assert max(len(line) for line in text.splitlines()) <= 80
+
+
+def test_cells_stay_whole_and_unescaped_when_only_the_headers_can_fold():
+    """``bluerov compare``'s table at 80 columns: its long input names cannot all keep their
+    words beside the numbers, so the headers fold while every cell stays whole on one line; a
+    unit in a cell is text (``IAE [m s]``, not ``IAE \\[m s]``)."""
+    table = Table(title="paper-rapid − paper-balanced: mean of 4 paired samples ± 95 % interval")
+    for header in ("axis", "metric", "paper-balanced-long-name", "paper-rapid-long-name",
+                   "difference", "verdict"):
+        table.add_column(header, justify="left" if header in ("axis", "metric") else "right")
+    rows = [("surge", "IAE [m s]", "103", "27.8", "-74.9 ± 12", "better"),
+            ("sway", "RMS final window [m]", "0.0364", "0.0123", "-0.0241 ± 0.016",
+             "not resolved")]
+    for row in rows:
+        table.add_row(*row)
+    text = render(table)
+    assert max(len(line) for line in text.splitlines()) <= 80
+    body = text.split("┡")[1]
+    for row in rows:
+        for cell in row[2:]:
+            assert cell in body, (cell, text)
+    assert "IAE [m s]" in body and "\\[" not in text
