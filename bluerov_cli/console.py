@@ -18,6 +18,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.measure import Measurement
 from rich.progress import BarColumn, Progress, ProgressColumn, TextColumn
+from rich.table import Column
 from rich.table import Table as RichTable
 from rich.text import Text
 
@@ -184,7 +185,7 @@ class _PaceColumn(ProgressColumn):
     :class:`Pace` (rendered at every refresh: the clocks move between reports)."""
 
     def __init__(self, unit: str):
-        super().__init__()
+        super().__init__(table_column=Column(no_wrap=True))  # on one line: the bar narrows
         self.unit = unit
 
     def render(self, task) -> Text:
@@ -216,14 +217,32 @@ def resumable(work, command: str):
         raise typer.Exit(1) from None
 
 
+PACE_WIDTH = 58
+"""Columns the percentage and ``1,250 scenarios/s · elapsed 0:00:13 · 0:00:18 left`` take,
+with the spaces between the bar's columns."""
+
+BAR_WIDTHS = (10, 40)
+"""Narrowest and widest bar [columns]."""
+
+
+def progress_columns(description: str, unit: str, width: int) -> tuple:
+    """The columns of :func:`progress_bar` on a terminal ``width`` wide, on one line: the bar
+    narrows to make room, down to :data:`BAR_WIDTHS` [0], then the description is cut short
+    (rich would otherwise take the whole bar away, or wrap the times onto a second line)."""
+    room = width - PACE_WIDTH
+    bar = max(BAR_WIDTHS[0], min(BAR_WIDTHS[1], room - len(description) - 1))
+    name = Column(no_wrap=True, overflow="ellipsis", max_width=max(8, room - bar - 1))
+    return (TextColumn("[bold]{task.description}", table_column=name), BarColumn(bar),
+            TextColumn("{task.percentage:>3.0f}%"), _PaceColumn(unit))
+
+
 @contextmanager
 def progress_bar(description: str, *, unit: str = "steps"):
     """A rich progress bar with the rate, the time elapsed and the time left (:class:`Pace`);
     yields ``update(done, total)`` (``done`` may be fractional)."""
     pace = Pace()
-    columns = (TextColumn("[bold]{task.description}"), BarColumn(),
-               TextColumn("{task.percentage:>3.0f}%"), _PaceColumn(unit))
-    with Progress(*columns, console=console, transient=True) as progress:
+    with Progress(*progress_columns(description, unit, console.width), console=console,
+                  transient=True) as progress:
         task = progress.add_task(escape(description), total=None, pace=pace)
 
         def update(done, total):

@@ -177,3 +177,29 @@ def test_a_dask_sweep_reports_within_its_chunk(items, tmp_path):
     assert ran.metrics_csv == local.metrics_csv
     assert reports[0] == 0 and reports[-1] == len(items)
     assert reports == sorted(reports)
+
+
+@pytest.mark.parametrize("width", [80, 100, 160])
+def test_the_bar_stays_on_one_line_with_its_bar_and_whole_times(width):
+    """rich would wrap the times onto a second line at 80 columns, or take the whole bar away:
+    the bar narrows, then the description is cut, and the times stay whole."""
+    from rich.console import Console
+
+    from bluerov_cli.console import BAR_WIDTHS, progress_columns
+
+    description = "envelope: 4368 scenarios"
+    pace = Pace()
+    pace.report(0, 4368, now=0.0)
+    pace.report(4368, 4368, now=1.0)
+    with Progress(*progress_columns(description, "scenarios", width), disable=True) as progress:
+        task = progress.add_task(description, total=4368, completed=4368, pace=pace)
+        progress.tasks[task].start_time = progress.get_time() - 13.0
+        screen = Console(width=width, record=True, color_system=None)
+        screen.print(progress.make_tasks_table(progress.tasks))
+    lines = screen.export_text().rstrip("\n").splitlines()
+    assert len(lines) == 1, lines
+    line = lines[0]
+    assert len(line) <= width
+    assert line.count("━") >= BAR_WIDTHS[0]  # the whole bar, done
+    assert "100% 4,368 scenarios/s · elapsed 0:00:13 · 0:00:00 left" in line
+    assert (description in line) == (width >= 100)
