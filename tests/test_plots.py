@@ -324,3 +324,23 @@ def test_the_gain_margin_map_is_coloured_by_its_distance_from_0_db(tmp_path):
     texts = {t.get_text() for t in panel.texts}
     assert any(text.startswith("-") for text in texts)
     plt.close(fig)
+
+
+def test_linear_steps_start_at_the_step_and_their_marks_leave_the_curve_visible():
+    """A first-order lag's step (Ogata's closed forms above): the panel starts at t = 0, not at
+    the margin of the whole record (-30 s on a 600 s record), and the box of its marks lies
+    below the settled response, not over it."""
+    import control
+
+    fig = plots.plot_linear_steps({"surge": control.tf([1.0], [20.0, 1.0])}, t_final=600.0)
+    ax = fig.axes[0]
+    assert ax.get_xlim()[0] == 0.0
+    assert ax.get_xlim()[1] == pytest.approx(2 * 20.0 * math.log(50.0), rel=1e-3)
+    fig.canvas.draw()
+    box = ax.texts[0].get_window_extent(fig.canvas.get_renderer())
+    line = ax.lines[0]
+    points = ax.transData.transform(np.column_stack([line.get_xdata(), line.get_ydata()]))
+    inside = ((points[:, 0] >= box.x0) & (points[:, 0] <= box.x1)
+              & (points[:, 1] >= box.y0) & (points[:, 1] <= box.y1))
+    assert not inside.any(), "the marks' box hides the response"
+    plt.close(fig)

@@ -284,8 +284,10 @@ def plot_linear_steps(closed_loops: dict, *, axes=None, title=None, t_final=None
             marks = mark_step([ax], response.time, y, 1.0, 0.0, transient_s=math.inf,
                                color=f"C{k}", where=k)
             settled = max(settled, 2.0 * marks["settling_time_s"])
-        if 0.0 < settled < math.inf:  # the record may go on long after: show the step
-            ax.set_xlim(right=min(settled, float(response.time[-1])))
+        # From the step (the margins of the whole record would start it before 0); the
+        # record may go on long after the settling: show the step.
+        ax.set_xlim(0.0, min(settled, float(response.time[-1])) if 0.0 < settled < math.inf
+                    else float(response.time[-1]))
         ax.axhline(1.0, color="k", ls="--", lw=0.8)
         ax.set_ylabel(f"{AXIS_TITLES.get(axis, axis)} [-]")
         ax.set_xlabel("time [s]")

@@ -209,7 +209,10 @@ def mark_step(pair, t, y, final, initial, *, transient_s, color="k", scale=1.0, 
     text = (f"rise {_fmt(marks['rise_time_s'], 's')}, settling "
             f"{_fmt(marks['settling_time_s'], 's')}, overshoot "
             f"{_fmt(marks['overshoot_pct'], '%')}")
-    first.text(0.98, 0.96 - 0.13 * where, text, transform=first.transAxes, ha="right", va="top",
+    # On the side the response leaves once it has risen (below a step up), not over it.
+    up = final >= initial
+    first.text(0.98, 0.04 + 0.13 * where if up else 0.96 - 0.13 * where, text,
+               transform=first.transAxes, ha="right", va="bottom" if up else "top",
                fontsize=7, color=color, bbox={"facecolor": "white", "alpha": 0.8, "lw": 0,
                                               "pad": 1.5})
     return marks
@@ -222,7 +225,7 @@ def mark_legend(ax):
                 Patch(color="0.55", alpha=0.35, label="settling band, 2 % of peak error"),
                 Line2D([], [], color="0.3", ls=":", label="settling time"),
                 Line2D([], [], color="0.3", ls="none", marker="v", label="peak (overshoot)")]
-    ax.legend(handles=handles, loc="lower right", fontsize=7)
+    ax.legend(handles=handles, loc="best", fontsize=7)  # clear of the curves and the boxes
 
 
 FIGURE_FORMATS = ("png", "svg", "pdf")
