@@ -314,6 +314,74 @@ def _rk4_steps(sources, fossen):
 RK4_STEPS = {fossen: _rk4_steps(SOURCES_DIGEST, fossen) for fossen in (False, True)}
 
 
+@njit(cache=True)
+def _book_step(x, done, t0, dt, n_steps, check_every, records, rows, record_every,
+               diverged_at):
+    """The bookkeeping after step ``done`` of a run, as :func:`bluerov_cli.integrate.rk4`
+    does it: at every ``check_every``-th step and the last, each column found non-finite is
+    noted in ``diverged_at`` (the time [s] of its first such check) and set to NaN; at every
+    ``record_every``-th step (none if 0) the rows ``rows`` of ``x`` are recorded into
+    ``records[done // record_every]``."""
+    if done % check_every == 0 or done == n_steps:
+        t = t0 + done * dt
+        for k in range(x.shape[1]):
+            finite = True
+            for i in range(x.shape[0]):
+                finite = finite and math.isfinite(x[i, k])
+            if not finite:
+                if math.isnan(diverged_at[k]):
+                    diverged_at[k] = t
+                for i in range(x.shape[0]):
+                    x[i, k] = np.nan
+    if record_every and done % record_every == 0:
+        index = done // record_every
+        for r in range(rows.shape[0]):  # element by element: no array views made
+            for k in range(x.shape[1]):
+                records[index, r, k] = x[rows[r], k]
+
+
+def _rk4_booked_steps(sources, fossen):
+    steps = RK4_STEPS[fossen]
+
+    @njit(cache=True)
+    def rk4_booked_steps(x, u_steps, p, h, side, check_side, limits, work, first_step, t0,
+                         n_steps, check_every, records, rows, record_every, diverged_at):
+        """``rk4_steps`` (same arguments first) of steps ``first_step`` onwards, with the
+        bookkeeping of each step taken (``_book_step``, the remaining arguments) done here:
+        runs of steps between records and checks, without returning to Python.
+
+        Stops, as ``rk4_steps``, before a step that crosses a saturation kink; the caller takes
+        that step, split, and its bookkeeping.
+
+        Returns
+        -------
+        int
+            Steps taken; ``x`` holds the state after them, checked and recorded.
+        """
+        sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
+        end = first_step + u_steps.shape[0]
+        done = first_step
+        while done < end:
+            upto = min(end, (done // check_every + 1) * check_every)
+            if record_every:
+                upto = min(upto, (done // record_every + 1) * record_every)
+            wanted = upto - done
+            taken = steps(x, u_steps[done - first_step:upto - first_step], p, h, side,
+                          check_side, limits, work)
+            done += taken
+            if taken < wanted:  # before a kinked step: between two records and checks
+                break
+            _book_step(x, done, t0, h, n_steps, check_every, records, rows, record_every,
+                       diverged_at)
+        return done - first_step
+
+    return rk4_booked_steps
+
+
+RK4_BOOKED_STEPS = {fossen: _rk4_booked_steps(SOURCES_DIGEST, fossen)
+                    for fossen in (False, True)}
+
+
 def batch_field(x, u, p, out):
     """``closed_loop_rates`` of every column of ``x`` into ``out`` (see ``_batch_field``), by
     the kernel compiled for the batch's vehicles."""
@@ -331,3 +399,12 @@ def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
     ``_rk4_steps``), by the kernel compiled for the batch's vehicles; returns the steps taken."""
     return RK4_STEPS[dynamics.has_fossen_form(p)](x, u_steps, p, h, side, check_side, limits,
                                                   work)
+
+
+def rk4_booked_steps(x, u_steps, p, h, side, check_side, limits, work, first_step, t0, n_steps,
+                     check_every, records, rows, record_every, diverged_at):
+    """Runs of RK4 steps with their records and divergence checks (see ``_rk4_booked_steps``),
+    by the kernel compiled for the batch's vehicles; returns the steps taken."""
+    return RK4_BOOKED_STEPS[dynamics.has_fossen_form(p)](
+        x, u_steps, p, h, side, check_side, limits, work, first_step, t0, n_steps, check_every,
+        records, rows, record_every, diverged_at)

@@ -129,18 +129,21 @@ class CompiledClosedLoop(ClosedLoop):
         self._kernels.rk4_step(x, u.packed, self._packed, float(h), out)
         return out
 
-    def runs(self, x, input_steps, h, side, work) -> int:
+    def runs(self, x, input_steps, h, side, work, first_step=0, book=None) -> int:
         """Several compiled RK4 steps of every column, in place on ``x``; with ``side``
         (``saturation_margin(x) > 0``), the run stops before the first step in which a thrust
-        crosses its saturation limit (see :meth:`bluerov_cli.integrate.Backend.runs`)."""
+        crosses its saturation limit; with ``book``, the steps' records and divergence checks
+        are done in the compiled loop too (see :meth:`bluerov_cli.integrate.Backend.runs`)."""
         if self._apart is None or self._apart[0] is not x or self._apart[1] is not work:
             _check_apart(x, work, input_steps)  # once per pair: runs are short
             self._apart = (x, work)
         check = side is not None
         if not check:
             side = np.zeros((TAU_F.stop - TAU_F.start, x.shape[1]), dtype=bool)
-        return int(self._kernels.rk4_steps(x, input_steps, self._packed, float(h), side, check,
-                                           self._limits, work))
+        arguments = (x, input_steps, self._packed, float(h), side, check, self._limits, work)
+        if book is None:
+            return int(self._kernels.rk4_steps(*arguments))
+        return int(self._kernels.rk4_booked_steps(*arguments, *book.arguments(first_step)))
 
     def restrict(self, columns) -> CompiledClosedLoop:
         return CompiledClosedLoop(self.params.subset(columns), self._kernels)

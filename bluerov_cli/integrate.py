@@ -49,10 +49,10 @@ class Recorder:
         self.rows = tuple(int(r) for r in self.rows)
         self.n_records = self.n_steps // self.every + 1
         self.data = np.empty((self.n_records, len(self.rows), self.n_scenarios))
-        self._row_index = np.array(self.rows)
+        self.row_index = np.array(self.rows, dtype=np.int64)
 
     def record(self, index: int, state: np.ndarray) -> None:
-        np.take(state, self._row_index, axis=0, out=self.data[index])
+        np.take(state, self.row_index, axis=0, out=self.data[index])
 
 
 @dataclass
@@ -69,6 +69,49 @@ class RK4Result:
 
     state: np.ndarray
     diverged_at: np.ndarray
+
+
+@dataclass
+class Bookkeeping:
+    """What :func:`rk4` does after the steps of a run, for a backend that does it in its runs
+    of steps (:meth:`Backend.runs`): after step ``k`` (counted from 1),
+
+    * when ``k`` is a multiple of ``check_every`` or ``n_steps``, each column found non-finite
+      is set to NaN and, the first time, ``diverged_at`` to ``t0 + k dt``;
+    * when ``k`` is a multiple of ``recorder.every``, ``recorder.record(k // recorder.every)``.
+
+    Attributes
+    ----------
+    t0 : float
+        Initial time [s].
+    n_steps : int
+        Steps of the whole run.
+    check_every : int
+        Steps between checks for non-finite states.
+    diverged_at : numpy.ndarray, shape (n,)
+        Time [s] each column was first found non-finite, NaN if never; updated in place.
+    recorder : Recorder or None
+        Receives the recorded states.
+    """
+
+    t0: float
+    n_steps: int
+    check_every: int
+    diverged_at: np.ndarray
+    recorder: Recorder | None
+
+    def arguments(self, first_step: int) -> tuple:
+        """``(first_step, t0, n_steps, check_every, records, rows, record_every,
+        diverged_at)``: the arrays and numbers of a compiled kernel's bookkeeping, from step
+        ``first_step`` (no records: an empty array of records and ``record_every`` 0)."""
+        recorder = self.recorder
+        if recorder is None:
+            n = self.diverged_at.shape[0]
+            records, rows, every = np.empty((0, 0, n)), np.empty(0, dtype=np.int64), 0
+        else:
+            records, rows, every = recorder.data, recorder.row_index, recorder.every
+        return (int(first_step), float(self.t0), int(self.n_steps), int(self.check_every),
+                records, rows, int(every), self.diverged_at)
 
 
 @dataclass
@@ -184,7 +227,8 @@ class Backend(ABC):
         np.add(x, k1, out=out)
         return out
 
-    def runs(self, x, input_steps, h, side, work) -> int:
+    def runs(self, x, input_steps, h, side, work, first_step: int = 0,
+             book: Bookkeeping | None = None) -> int:
         """Up to ``len(input_steps)`` steps in place on ``x``, for a backend that
         :attr:`takes_runs`.
 
@@ -201,6 +245,11 @@ class Backend(ABC):
             a switching function changes sign.
         work : numpy.ndarray, shape (n_states, n)
             Scratch array.
+        first_step : int
+            Steps of the whole run taken before this one.
+        book : Bookkeeping, optional
+            When given, the records and divergence checks of the steps taken (steps
+            ``first_step + 1`` onwards) are done too, as :func:`rk4` does them.
 
         Returns
         -------
@@ -243,9 +292,11 @@ def rk4(f: Backend, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
     """Integrate ``x' = f(t, x, inputs(k))`` with classical RK4 and a fixed step.
 
     A backend that takes runs of steps (:attr:`Backend.takes_runs`) takes them up to the next
-    record, divergence check or progress report itself, from the ``block`` of packed inputs of
-    the coming steps; any step in which one of its kinks is crossed is taken here, split at
-    the crossing. Either way the operations are the same, and so are the results, bit for bit.
+    progress report itself, from the ``block`` of packed inputs of the coming steps, with their
+    records and divergence checks (:class:`Bookkeeping`): at one scenario these would cost more
+    than the steps, if done here between runs. Any step in which one of its kinks is crossed is
+    taken here, split at the crossing, and booked here. Either way the operations are the same,
+    and so are the results, bit for bit.
 
     Parameters
     ----------
@@ -285,23 +336,22 @@ def rk4(f: Backend, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
     kinks = f.kinks
     side = None if kinks is None else kinks.values(x, None) > 0
     runs = f.takes_runs and inputs is not None
-    boundaries = [every for every in (check_every, report_every) if every]
-    if recorder is not None:
-        boundaries.append(recorder.every)
+    book = Bookkeeping(t0, n_steps, check_every, diverged_at, recorder)
 
     with np.errstate(invalid="ignore", over="ignore"):
         done = 0
         while done < n_steps:
-            one_step = not runs
+            booked = False
             if runs:
-                # Steps up to the next record, check or report (or the end of the block of
-                # inputs); a step that crosses a kink is left to the split below.
-                upto = min([n_steps] + [(done // every + 1) * every for every in boundaries])
+                # Steps up to the next report (or the end of the block of inputs), booked by
+                # the backend; a step that crosses a kink is left to the split below.
+                upto = n_steps if progress is None else min(
+                    n_steps, (done // report_every + 1) * report_every)
                 block = inputs.block(done)[:upto - done]
-                taken = f.runs(x, block, dt, side, x_next)
+                taken = f.runs(x, block, dt, side, x_next, done, book)
                 done += taken
-                one_step = taken < len(block)
-            if one_step:
+                booked = taken == len(block)
+            if not booked:
                 t = t0 + done * dt
                 u = None if inputs is None else inputs(done)
                 f.step(t, x, u, dt, x_next, stages)
@@ -309,11 +359,10 @@ def rk4(f: Backend, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
                     side = _split_kinked_steps(f, kinks, t, x, x_next, u, dt, side)
                 x, x_next = x_next, x
                 done += 1
-
-            if done % check_every == 0 or done == n_steps:
-                _mark_diverged(x, t0 + done * dt, diverged_at)
-            if recorder is not None and done % recorder.every == 0:
-                recorder.record(done // recorder.every, x)
+                if done % check_every == 0 or done == n_steps:
+                    _mark_diverged(x, t0 + done * dt, diverged_at)
+                if recorder is not None and done % recorder.every == 0:
+                    recorder.record(done // recorder.every, x)
             if progress is not None and (done % report_every == 0 or done == n_steps):
                 progress(done)
     return RK4Result(state=x, diverged_at=diverged_at)
