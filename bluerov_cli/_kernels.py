@@ -312,6 +312,9 @@ def _rk4_steps(sources, fossen):
 
 
 RK4_STEPS = {fossen: _rk4_steps(SOURCES_DIGEST, fossen) for fossen in (False, True)}
+# Globals, not closure values, of the kernels that call them: a closure's values are pickled into
+# its cache key, and a kernel's pickle differs from process to process.
+_rk4_steps_paper, _rk4_steps_fossen = RK4_STEPS[False], RK4_STEPS[True]
 
 
 @njit(cache=True)
@@ -341,8 +344,6 @@ def _book_step(x, done, t0, dt, n_steps, check_every, records, rows, record_ever
 
 
 def _rk4_booked_steps(sources, fossen):
-    steps = RK4_STEPS[fossen]
-
     @njit(cache=True)
     def rk4_booked_steps(x, u_steps, p, h, side, check_side, limits, work, first_step, t0,
                          n_steps, check_every, records, rows, record_every, diverged_at):
@@ -366,8 +367,11 @@ def _rk4_booked_steps(sources, fossen):
             if record_every:
                 upto = min(upto, (done // record_every + 1) * record_every)
             wanted = upto - done
-            taken = steps(x, u_steps[done - first_step:upto - first_step], p, h, side,
-                          check_side, limits, work)
+            run = u_steps[done - first_step:upto - first_step]
+            if fossen:
+                taken = _rk4_steps_fossen(x, run, p, h, side, check_side, limits, work)
+            else:
+                taken = _rk4_steps_paper(x, run, p, h, side, check_side, limits, work)
             done += taken
             if taken < wanted:  # before a kinked step: between two records and checks
                 break

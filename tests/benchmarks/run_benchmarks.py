@@ -63,6 +63,20 @@ def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: 
     return elapsed / (n_scenarios * scenarios[0].n_steps) * 1e9
 
 
+def one_scenario_us_per_step(simulated_s: float, repeats: int = 5) -> float:
+    """Median engine cost [µs per step] of ``repeats`` runs of the base case's one scenario over
+    ``simulated_s``, recording every signal as ``bluerov run`` does (its compiled kernels
+    loaded by a short run first)."""
+    scenario = replace(load_case(BASE).scenarios()[0], duration_s=simulated_s)
+    simulate([replace(scenario, duration_s=2.0)])
+    walls = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        simulate([scenario])
+        walls.append(time.perf_counter() - start)
+    return float(np.median(walls)) / scenario.n_steps * 1e6
+
+
 def still(scenario):
     """``scenario`` with the noise off and the current constant at its mean."""
     current = scenario.current
@@ -111,13 +125,22 @@ def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
              "unit": unit} for label, value, unit in figures]
 
 
-def cli_wall_time(*args) -> float:
-    """Process start to exit of ``bluerov ARGS`` [s]."""
+def cli_wall_time(*args, env=None) -> float:
+    """Process start to exit of ``bluerov ARGS`` [s], in the environment ``env`` (this one's by
+    default)."""
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         subprocess.run([sys.executable, "-m", "bluerov_cli", *args, "--out", f"{tmp}/run",
-                        "--quiet"], check=True)
+                        "--quiet"], check=True, env=env)
         return time.perf_counter() - start
+
+
+def cold_cache_wall_times(*args) -> tuple[float, float]:
+    """Process start to exit of ``bluerov ARGS`` [s] with an empty numba cache (every kernel it
+    needs compiled), then again with the cache that run filled."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        return cli_wall_time(*args, env=env), cli_wall_time(*args, env=env)
 
 
 def throughput_sweep(folder: Path, n_scenarios: int, duration_s: float) -> Path:
@@ -257,10 +280,24 @@ def main(argv=None):
     horizons = (20.0, 10.0, 200.0) if args.quick else (60.0, 20.0, 600.0)
     rows += alternative_rows(*horizons)
 
-    wall = cli_wall_time("run", str(BASE))
-    rows.append({"benchmark": "bluerov run", "case": "1-30-0.1-fx-lv1, 600 s, 1 sample",
-                 "value": wall, "unit": "s"})
-    print(f"bluerov run base case (600 s, dt 0.01 s, plots): {wall:.2f} s", flush=True)
+    us = one_scenario_us_per_step(600.0 * scale)
+    rows.append({"benchmark": "engine, 1 scenario", "case": f"base case, {600 * scale:g} s, "
+                 "every signal recorded, median of 5", "value": us, "unit": "µs/step"})
+    print(f"engine, 1 scenario (base case, {600 * scale:g} s, every signal): {us:.3f} µs per "
+          "step (median of 5)", flush=True)
+
+    walls = [cli_wall_time("run", str(BASE)) for _ in range(5)]
+    rows.append({"benchmark": "bluerov run", "case": "1-30-0.1-fx-lv1, 600 s, 1 sample, "
+                 "median of 5", "value": float(np.median(walls)), "unit": "s"})
+    print(f"bluerov run base case (600 s, dt 0.01 s, plots): {np.median(walls):.2f} s "
+          f"(median of 5; {min(walls):.2f} to {max(walls):.2f} s)", flush=True)
+    cold, second = cold_cache_wall_times("run", str(BASE))
+    rows += [{"benchmark": "bluerov run", "case": f"1-30-0.1-fx-lv1, 600 s, {which}",
+              "value": wall, "unit": "s"}
+             for which, wall in (("first run, empty numba cache", cold),
+                                 ("second run, that cache", second))]
+    print(f"bluerov run base case, empty numba cache: {cold:.2f} s; the second run: "
+          f"{second:.2f} s", flush=True)
 
     bluerov = [sys.executable, "-m", "bluerov_cli"]
     with tempfile.TemporaryDirectory() as tmp:

@@ -1,0 +1,137 @@
+"""Short runs on the compiled engine: the records and divergence checks of runs of steps are
+done inside the compiled loop (``_kernels.rk4_booked_steps``), with the same bits as the
+integrator's own bookkeeping between single steps."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from bluerov_cli import engines, integrate
+from bluerov_cli.environment import BatchEnvironment, CurrentModel
+from bluerov_cli.simulate import batch_parameters, initial_states, simulate
+
+numba = pytest.importorskip("numba")
+
+
+def _environment(scenarios, numba_engine):
+    return BatchEnvironment([sc.current for sc in scenarios],
+                            np.array([sc.noise_sigma for sc in scenarios]).T, seed=0,
+                            indices=range(len(scenarios)), dt=scenarios[0].dt_s,
+                            kernels=numba_engine.current_kernels)
+
+
+def _saturating(base_case, n):
+    """``n`` noisy scenarios of the base case whose far set-point saturates the thrusts."""
+    return [replace(base_case.scenarios(first_index=k)[0], current=CurrentModel(1.0, 30.0, 0.15),
+                    setpoint=(5.0, -5.0, 2.0), sample=k) for k in range(n)]
+
+
+def _reference_bookkeeping(field, x, blocks, h, first_step, book):
+    """What ``rk4_booked_steps`` does, step by step: one compiled step at a time (no kinks
+    checked), then the integrator's divergence check and record in NumPy."""
+    work = np.empty_like(x)
+    done = first_step
+    for j in range(blocks.shape[0]):
+        field.runs(x, blocks[j:j + 1], h, None, work)
+        done += 1
+        if done % book.check_every == 0 or done == book.n_steps:
+            integrate._mark_diverged(x, book.t0 + done * h, book.diverged_at)
+        if book.recorder is not None and done % book.recorder.every == 0:
+            book.recorder.record(done // book.recorder.every, x)
+
+
+@pytest.mark.parametrize(("first_step", "check_every", "every"), [(3, 4, 6), (0, 5, 5),
+                                                                  (7, 3, None)])
+def test_booked_kernel_checks_and_records_as_the_integrator(base_case, first_step, check_every,
+                                                            every):
+    """From a step that is not a multiple of either interval, with checks and records at other
+    intervals (or no recorder), a column that overflows to infinity and one that starts NaN:
+    the same states, records and divergence times, bit for bit, as the integrator's NumPy
+    bookkeeping after single compiled steps; the last step of the whole run is checked."""
+    numba_engine = engines.engine("numba")
+    scenarios = _saturating(base_case, 3)
+    m, n_steps = 40, first_step + 40
+    blocks = _environment(scenarios, numba_engine).block(0)[:m].copy()
+    x0 = initial_states(scenarios)
+    x0[12, 1] = 1e308  # overflows within a few steps
+    x0[3, 2] = np.nan
+    results = []
+    for booked in (True, False):
+        field = numba_engine.closed_loop(batch_parameters(scenarios))
+        recorder = (integrate.Recorder(rows=(0, 1, 2, 12, 13), every=every, n_steps=n_steps,
+                                       n_scenarios=3) if every else None)
+        if recorder is not None:
+            recorder.data[:] = -1.0  # rows never recorded stay so
+        book = integrate.Bookkeeping(t0=0.5, n_steps=n_steps, check_every=check_every,
+                                     diverged_at=np.full(3, np.nan), recorder=recorder)
+        x = x0.copy()
+        if booked:
+            assert field.runs(x, blocks, 0.01, None, np.empty_like(x), first_step, book) == m
+        else:
+            _reference_bookkeeping(field, x, blocks, 0.01, first_step, book)
+        results.append((x, book.diverged_at, None if recorder is None else recorder.data))
+    (x, diverged_at, records), (x_ref, diverged_ref, records_ref) = results
+    np.testing.assert_array_equal(x, x_ref)
+    np.testing.assert_array_equal(diverged_at, diverged_ref)
+    assert np.isnan(diverged_at[0]) and np.isfinite(diverged_at[1:]).all()
+    assert np.isnan(x[:, 1:]).all() and np.isfinite(x[:, 0]).all()
+    if every:
+        np.testing.assert_array_equal(records, records_ref)
+        assert (records[first_step // every + 1] != -1.0).all()
+
+
+def test_booked_kernel_stops_before_a_kinked_step_as_the_plain_one(base_case):
+    """Checking the saturation side, the booked kernel stops before the same step as
+    ``rk4_steps`` (the first in which a thrust crosses its limit), in the same state, having
+    booked the steps before it only."""
+    numba_engine = engines.engine("numba")
+    scenarios = _saturating(base_case, 2)
+    environment = _environment(scenarios, numba_engine)
+    field = numba_engine.closed_loop(batch_parameters(scenarios))
+    x0 = initial_states(scenarios)
+    x1 = field.step(0.0, x0, environment(0), 0.01, np.empty_like(x0))  # past the first kick
+    blocks = environment.block(1)[:200].copy()
+    side = field.saturation_margin(x1) > 0
+    plain, booked = x1.copy(), x1.copy()
+    taken = field.runs(plain, blocks, 0.01, side, np.empty_like(plain))
+    assert 10 < taken < len(blocks)  # a thrust reaches its limit within the block
+    recorder = integrate.Recorder(rows=range(15), every=10, n_steps=201, n_scenarios=2)
+    recorder.data[:] = -1.0
+    book = integrate.Bookkeeping(0.0, 201, 10, np.full(2, np.nan), recorder)
+    assert field.runs(booked, blocks, 0.01, side, np.empty_like(booked), 1, book) == taken
+    np.testing.assert_array_equal(booked, plain)
+    recorded = (1 + taken) // 10
+    assert (recorder.data[1:recorded + 1] != -1.0).all()
+    assert (recorder.data[recorded + 1:] == -1.0).all()
+
+
+def test_one_scenario_returns_to_python_once_per_window_of_inputs(base_case, monkeypatch):
+    """At one scenario without progress reports, runs of steps come back to Python only at the
+    end of each window of inputs and before each step that crosses a kink; the records and
+    divergence times are those of the generic loop that books every step in NumPy, with
+    progress reports or without."""
+    scenario = replace(base_case.scenarios()[0], duration_s=60.0)
+    calls = []
+    runs = engines.CompiledClosedLoop.runs
+
+    def counted(self, x, input_steps, *args):
+        taken = runs(self, x, input_steps, *args)
+        calls.append((len(input_steps), taken))
+        return taken
+
+    monkeypatch.setattr(engines.CompiledClosedLoop, "runs", counted)
+    monkeypatch.setattr(engines, "ENGINE", "numba")
+    fast = simulate([scenario])
+    windows = scenario.n_steps // BatchEnvironment([scenario.current], np.zeros((3, 1)), seed=0,
+                                                   indices=[0], dt=scenario.dt_s).window_steps
+    stopped = sum(taken < asked for asked, taken in calls)
+    assert len(calls) - stopped == windows  # one full run per window, none per record
+    assert len(calls) < scenario.n_steps // scenario.record_every / 10
+
+    with_reports = simulate([scenario], progress=lambda done, total: None)
+    monkeypatch.setattr(engines.CompiledClosedLoop, "takes_runs", False)
+    slow = simulate([scenario])
+    for other in (with_reports, slow):
+        np.testing.assert_array_equal(fast.data, other.data)
+        np.testing.assert_array_equal(fast.diverged_at_s, other.diverged_at_s)
