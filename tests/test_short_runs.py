@@ -135,3 +135,32 @@ def test_one_scenario_returns_to_python_once_per_window_of_inputs(base_case, mon
     for other in (with_reports, slow):
         np.testing.assert_array_equal(fast.data, other.data)
         np.testing.assert_array_equal(fast.diverged_at_s, other.diverged_at_s)
+
+
+CLOSURE_KEYS = """
+import hashlib
+from numba.core.caching import dumps
+from numba.core.registry import CPUDispatcher
+from bluerov_cli import _kernels
+for name in sorted(vars(_kernels)):
+    value = getattr(_kernels, name)
+    kernels = value.values() if isinstance(value, dict) else [value]
+    for kernel in kernels:
+        if isinstance(kernel, CPUDispatcher) and kernel.py_func.__closure__:
+            cells = tuple(cell.cell_contents for cell in kernel.py_func.__closure__)
+            print(name, kernel.py_func.__name__, hashlib.sha256(dumps(cells)).hexdigest())
+"""
+
+
+def test_cached_kernels_have_the_same_cache_keys_in_every_process():
+    """numba keys a cached kernel's closure by the pickle of its values: they must pickle to the
+    same bytes in two processes (with different hash seeds), or every run compiles afresh."""
+    import subprocess
+    import sys
+
+    keys = [subprocess.run([sys.executable, "-c", CLOSURE_KEYS], capture_output=True, text=True,
+                           check=True, env={**__import__("os").environ,
+                                            "PYTHONHASHSEED": str(seed)}).stdout
+            for seed in (1, 2)]
+    assert keys[0] == keys[1]
+    assert "rk4_booked_steps" in keys[0] and "rk4_steps" in keys[0]
