@@ -76,8 +76,8 @@ class Bookkeeping:
     """What :func:`rk4` does after the steps of a run, for a backend that does it in its runs
     of steps (:meth:`Backend.runs`): after step ``k`` (counted from 1),
 
-    * when ``k`` is a multiple of ``check_every`` or ``n_steps``, each column found non-finite
-      is set to NaN and, the first time, ``diverged_at`` to ``t0 + k dt``;
+    * when ``k`` is a multiple of ``check_every``, or is ``n_steps``, each column found
+      non-finite is set to NaN and, the first time, ``diverged_at`` to ``t0 + k dt``;
     * when ``k`` is a multiple of ``recorder.every``, ``recorder.record(k // recorder.every)``.
 
     Attributes
