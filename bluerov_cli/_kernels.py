@@ -135,6 +135,17 @@ def _saturate(value, limit):
     return clip
 
 
+@overload(dynamics.larger)
+def _larger(first, second):
+    def choose(first, second):
+        # NaN in either comes back, as from NumPy's maximum.
+        if first > second or first != first:
+            return first
+        return second
+
+    return choose
+
+
 @overload(dynamics.select)
 def _select(flag, if_set, otherwise):
     def choose(flag, if_set, otherwise):
@@ -146,7 +157,11 @@ def _select(flag, if_set, otherwise):
 register_jitable(pid.pid_step)
 register_jitable(dynamics.wrap_angle)
 register_jitable(dynamics.fossen_rates)
+for _function in (dynamics.thruster_command, dynamics.mixing_ratio, dynamics.allocated_force,
+                  dynamics.thruster_force):
+    register_jitable(inline="always")(_function)
 rates = njit(forceinline=True)(dynamics.closed_loop_rates)
+margins = njit(forceinline=True)(dynamics.saturation_margins)
 current_step = njit(forceinline=True)(environment.current_step)
 
 
@@ -216,28 +231,30 @@ _sum.__doc__ = "``(a + b) factor`` of N_STATES numbers (``factor`` 1 or 2: exact
 
 
 @njit(forceinline=True)
-def _rk4_column(x, u, p, h, fossen):
+def _rk4_column(x, u, p, h, fossen, thrusters):
     """One classical RK4 step of one scenario's state ``x`` (N_STATES numbers).
 
     The operations and their order are those of :func:`bluerov_cli.integrate.rk4`'s NumPy
-    step: ``x + ((k1 + k4) + (k2 + k3) 2) h/6``. ``fossen`` is a constant of the kernel (see
-    :func:`bluerov_cli.dynamics.closed_loop_rates`).
+    step: ``x + ((k1 + k4) + (k2 + k3) 2) h/6``. ``fossen`` and ``thrusters`` are constants of
+    the kernel (see :func:`bluerov_cli.dynamics.closed_loop_rates`).
     """
     sixth = h / 6.0
-    k1 = rates(x, u, p, fossen)
-    k2 = rates(_stage(x, k1, 0.5 * h), u, p, fossen)
-    k3 = rates(_stage(x, k2, 0.5 * h), u, p, fossen)
-    k4 = rates(_stage(x, k3, h), u, p, fossen)
+    k1 = rates(x, u, p, fossen, thrusters)
+    k2 = rates(_stage(x, k1, 0.5 * h), u, p, fossen, thrusters)
+    k3 = rates(_stage(x, k2, 0.5 * h), u, p, fossen, thrusters)
+    k4 = rates(_stage(x, k3, h), u, p, fossen, thrusters)
     k2 = _sum(k2, k3, 2.0)  # (k2 + k3) 2
     k1 = _sum(k1, k4, 1.0)  # k1 + k4
     return _stage(x, _sum(k1, k2, 1.0), sixth)
 
 
-# Each kernel below is compiled twice, for batches with and without vehicles of Fossen's
-# general form (``fossen``, a constant of the closure): the first leaves the general model out.
+# Each kernel below is compiled for each kind of batch, ``(fossen, thrusters)``: with or without
+# vehicles of Fossen's general form and with or without vehicles with thrusters (constants of
+# the closure); ``(False, False)``, the paper's, leaves both out.
+KINDS = ((False, False), (True, False), (False, True), (True, True))
 
 
-def _batch_field(sources, fossen):
+def _batch_field(sources, fossen, thrusters):
     @njit(cache=True, pipeline_class=NoAliasCompiler)
     def batch_field(x, u, p, out):
         """``closed_loop_rates`` of every column of ``x`` (N_STATES, n) into ``out``, with the
@@ -245,12 +262,13 @@ def _batch_field(sources, fossen):
         them may share memory."""
         sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
         for k in range(x.shape[1]):
-            _store(out, k, rates(_state(x, k), _inputs(u, k), _parameters(p, k), fossen))
+            _store(out, k, rates(_state(x, k), _inputs(u, k), _parameters(p, k), fossen,
+                                 thrusters))
 
     return batch_field
 
 
-def _rk4_step(sources, fossen):
+def _rk4_step(sources, fossen, thrusters):
     @njit(cache=True, pipeline_class=NoAliasCompiler)
     def rk4_step(x, u, p, h, out):
         """One classical RK4 step of every column of ``x`` into ``out``; no two of the arrays may
@@ -258,17 +276,18 @@ def _rk4_step(sources, fossen):
         sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
         for k in range(x.shape[1]):
             _store(out, k, _rk4_column(_state(x, k), _inputs(u, k), _parameters(p, k), h,
-                                       fossen))
+                                       fossen, thrusters))
 
     return rk4_step
 
 
-BATCH_FIELD = {fossen: _batch_field(SOURCES_DIGEST, fossen) for fossen in (False, True)}
-RK4_STEP = {fossen: _rk4_step(SOURCES_DIGEST, fossen) for fossen in (False, True)}
-_rk4_step_paper, _rk4_step_fossen = RK4_STEP[False], RK4_STEP[True]
+BATCH_FIELD = {kind: _batch_field(SOURCES_DIGEST, *kind) for kind in KINDS}
+RK4_STEP = {kind: _rk4_step(SOURCES_DIGEST, *kind) for kind in KINDS}
+_rk4_step_paper, _rk4_step_fossen, _rk4_step_thrusters, _rk4_step_both = (
+    RK4_STEP[kind] for kind in KINDS)
 
 
-def _rk4_steps(sources, fossen):
+def _rk4_steps(sources, fossen, thrusters):
     @njit(cache=True)
     def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
         """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x``.
@@ -277,7 +296,8 @@ def _rk4_steps(sources, fossen):
         stops before the first step in which any column's thrust crosses its saturation limit
         ``limits`` (N_THRUSTS, n): ``side`` (N_THRUSTS, n) holds ``|tau_f| - limit > 0`` before
         the run, the switching functions of
-        :meth:`bluerov_cli.engines.ClosedLoop.saturation_margin`, so that the caller can take
+        :meth:`bluerov_cli.engines.ClosedLoop.saturation_margin` (with thrusters, those of
+        :func:`bluerov_cli.dynamics.saturation_margins`), so that the caller can take
         that step split at the kink. ``work`` is a scratch array like ``x``; no two of ``x``,
         ``u_steps``, ``p`` and ``work`` may share memory.
 
@@ -290,11 +310,24 @@ def _rk4_steps(sources, fossen):
         current, following = x, work
         taken = 0
         for j in range(u_steps.shape[0]):
-            if fossen:
+            if fossen and thrusters:
+                _rk4_step_both(current, u_steps[j], p, h, following)
+            elif fossen:
                 _rk4_step_fossen(current, u_steps[j], p, h, following)
+            elif thrusters:
+                _rk4_step_thrusters(current, u_steps[j], p, h, following)
             else:
                 _rk4_step_paper(current, u_steps[j], p, h, following)
-            if check_side:  # row by row, in a loop the compiler vectorises
+            if check_side and thrusters:  # column by column, the margins of the mixing
+                changed = 0
+                for k in range(x.shape[1]):
+                    after = margins(following[TAU_F0, k], following[TAU_F0 + 1, k],
+                                    following[TAU_F0 + 2, k], _parameters(p, k), True)
+                    for i in range(N_THRUSTS):
+                        changed += (after[i] > 0.0) != side[i, k]
+                if changed:
+                    break
+            elif check_side:  # row by row, in a loop the compiler vectorises
                 changed = 0
                 for i in range(N_THRUSTS):
                     thrust, limit, before = following[TAU_F0 + i], limits[i], side[i]
@@ -311,23 +344,27 @@ def _rk4_steps(sources, fossen):
     return rk4_steps
 
 
-RK4_STEPS = {fossen: _rk4_steps(SOURCES_DIGEST, fossen) for fossen in (False, True)}
+RK4_STEPS = {kind: _rk4_steps(SOURCES_DIGEST, *kind) for kind in KINDS}
+
+
+def _kind(p) -> tuple[bool, bool]:
+    """The kind of batch of the packed parameters ``p``: ``(fossen, thrusters)``."""
+    return dynamics.has_fossen_form(p), dynamics.has_thrusters(p)
 
 
 def batch_field(x, u, p, out):
     """``closed_loop_rates`` of every column of ``x`` into ``out`` (see ``_batch_field``), by
     the kernel compiled for the batch's vehicles."""
-    BATCH_FIELD[dynamics.has_fossen_form(p)](x, u, p, out)
+    BATCH_FIELD[_kind(p)](x, u, p, out)
 
 
 def rk4_step(x, u, p, h, out):
     """One classical RK4 step of every column of ``x`` into ``out`` (see ``_rk4_step``), by the
     kernel compiled for the batch's vehicles."""
-    RK4_STEP[dynamics.has_fossen_form(p)](x, u, p, h, out)
+    RK4_STEP[_kind(p)](x, u, p, h, out)
 
 
 def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
     """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x`` (see
     ``_rk4_steps``), by the kernel compiled for the batch's vehicles; returns the steps taken."""
-    return RK4_STEPS[dynamics.has_fossen_form(p)](x, u_steps, p, h, side, check_side, limits,
-                                                  work)
+    return RK4_STEPS[_kind(p)](x, u_steps, p, h, side, check_side, limits, work)

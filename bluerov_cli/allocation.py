@@ -34,6 +34,8 @@ from functools import cached_property
 
 import numpy as np
 
+from bluerov_cli.layout import MAX_THRUSTERS
+
 MIXING_RULES = ("scale", "clip")
 """How :meth:`ThrusterLayout.mix` handles a saturated thruster (module docstring)."""
 
@@ -126,6 +128,9 @@ class ThrusterLayout:
     def __post_init__(self):
         if len(self.thrusters) < 3:
             raise ValueError("a layout needs at least three thrusters for surge, sway and yaw")
+        if len(self.thrusters) > MAX_THRUSTERS:
+            raise ValueError(f"the simulation allocates to at most {MAX_THRUSTERS} horizontal "
+                             f"thrusters, got {len(self.thrusters)}")
         if np.linalg.matrix_rank(self.configuration_matrix) < 3:
             raise ValueError("the thrusters cannot produce every surge, sway and yaw demand "
                              "(configuration matrix of rank below 3)")
@@ -238,10 +243,23 @@ class ThrusterLayout:
             raise ArithmeticError(f"attainable_scale: linprog failed ({result.message})")
         return float(result.x[-1])
 
-    def axis_limits(self) -> dict[str, float]:
+    def mixing_scale(self, direction) -> float:
+        """The largest ``s >= 0`` with ``s * direction`` reached by :meth:`mix` (rule
+        ``scale``) unscaled [-]: ``1 / max_i ratio_i(K d)``, ``inf`` for zero. Never above
+        :meth:`attainable_scale`; below it where the optimal allocation uses the thrusters'
+        null space (e.g. unequal forward and reverse limits)."""
+        ratio = float(self._ratios(self.mixing_matrix @ np.asarray(direction, dtype=float)).max())
+        return math.inf if ratio == 0 else 1.0 / ratio
+
+    def axis_limits(self, method: str = "optimal") -> dict[str, float]:
         """Largest pure surge and sway force [N] and yaw moment [N m] each way (the others
-        zero): keys of :data:`AXIS_DIRECTIONS`."""
-        return {key: self.attainable_scale(d) for key, d in AXIS_DIRECTIONS.items()}
+        zero), keys of :data:`AXIS_DIRECTIONS`: under optimal allocation
+        (:meth:`attainable_scale`, ``method="optimal"``) or ArduSub's mixing
+        (:meth:`mixing_scale`, ``method="scale"``, what the simulation applies)."""
+        if method not in ("optimal", "scale"):
+            raise ValueError(f"method must be optimal or scale, got {method!r}")
+        reach = self.attainable_scale if method == "optimal" else self.mixing_scale
+        return {key: reach(d) for key, d in AXIS_DIRECTIONS.items()}
 
 
 @dataclass(frozen=True)
@@ -263,6 +281,6 @@ class AxisClip:
         nonzero = d > 0
         return float(np.min(limits[nonzero] / d[nonzero])) if nonzero.any() else math.inf
 
-    def axis_limits(self) -> dict[str, float]:
-        """As :meth:`ThrusterLayout.axis_limits`: the clip's limits."""
+    def axis_limits(self, method: str = "optimal") -> dict[str, float]:
+        """As :meth:`ThrusterLayout.axis_limits`: the clip's limits (for either method)."""
         return {key: self.attainable_scale(d) for key, d in AXIS_DIRECTIONS.items()}

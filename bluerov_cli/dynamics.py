@@ -22,7 +22,10 @@ Equations (DESIGN §2; paper Section 3 and 4.1):
   :func:`fossen_rates`), ``M nu' = tau - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r
   - M_A S(r) nu_c``, the relative-velocity form with the current constant in the earth frame
   over the step (``nu_c' = -S(r) nu_c``);
-* propulsion ``tau_f' = w_f (tau_cmd - tau_f)``, applied ``tau = clip(tau_f, +-limit)``;
+* propulsion ``tau_f' = w_f (tau_cmd - tau_f)``, applied ``tau = clip(tau_f, +-limit)``, or,
+  for a vehicle with thrusters (:attr:`bluerov_cli.vehicle.Vehicle.thrusters`,
+  :func:`allocated_force`), ``tau = B u`` with ArduSub's mixing ``u = K tau_f / s``, ``s`` the
+  largest ratio of a thrust to its forward or reverse limit, at least 1;
 * PID on the earth-frame error ``e = eta_d - eta_meas`` (heading error wrapped to (-pi, pi]),
   Simulink's 2-DOF form with set-point weights ``b``, ``c`` (:mod:`bluerov_cli.pid`), outputs
   rotated into the body frame: ``tau_cmd = R(psi)^T u``; back-calculation sees the clip's
@@ -41,24 +44,30 @@ from bluerov_cli.layout import (
     I_CURRENT_Y,
     I_NOISE,
     INPUTS,
+    MAX_THRUSTERS,
     P_ADDED,
     P_B,
     P_C,
     P_CLAMP,
+    P_CONFIGURATION,
     P_CROSS,
     P_D_LIN,
     P_D_QUAD,
     P_FOSSEN,
+    P_INV_FORWARD,
     P_INV_INERTIA,
     P_INV_MASS,
+    P_INV_REVERSE,
     P_KD,
     P_KI,
     P_KP,
     P_LIMIT,
     P_LOWPASS,
+    P_MIXING,
     P_N,
     P_RIGID,
     P_SETPOINT,
+    P_THRUSTERS,
     P_TRACKING,
     PARAMETERS,
     STATES,
@@ -76,7 +85,7 @@ TAU_F_U, TAU_F_V, TAU_F_R = (STATES.index(name)
                              for name in ("tau_f_surge", "tau_f_sway", "tau_f_yaw"))
 
 
-def closed_loop_rates(x, u, p, fossen):
+def closed_loop_rates(x, u, p, fossen, thrusters):
     """``dx/dt`` of the closed loop, as a tuple of its rows.
 
     The physics, written once: arithmetic and ufuncs only, no memory of its own, so that it
@@ -98,6 +107,9 @@ def closed_loop_rates(x, u, p, fossen):
         Whether any scenario has a vehicle of Fossen's general form (a constant of the batch,
         and of a compiled kernel, which then leaves the general model out): those scenarios
         get :func:`fossen_rates`, the others the paper's per-axis arithmetic, unchanged.
+    thrusters : bool
+        Whether any scenario has a vehicle with thrusters (a constant as ``fossen``): those
+        scenarios get the thrust of :func:`allocated_force` instead of the per-axis clip.
 
     Returns
     -------
@@ -117,6 +129,9 @@ def closed_loop_rates(x, u, p, fossen):
     tau_u = saturate(x[TAU_F_U], lim_u)
     tau_v = saturate(x[TAU_F_V], lim_v)
     tau_r = saturate(x[TAU_F_R], lim_r)
+    if thrusters:
+        tau_u, tau_v, tau_r = thruster_force(x[TAU_F_U], x[TAU_F_V], x[TAU_F_R], p,
+                                             tau_u, tau_v, tau_r)
     du = (tau_u - (p[P_D_LIN] + p[P_D_QUAD] * np.abs(ur)) * ur) * p[P_INV_INERTIA]
     dv = (tau_v - (p[P_D_LIN + 1] + p[P_D_QUAD + 1] * np.abs(vr)) * vr) * p[P_INV_INERTIA + 1]
     dr = (tau_r - (p[P_D_LIN + 2] + p[P_D_QUAD + 2] * np.abs(rr)) * rr) * p[P_INV_INERTIA + 2]
@@ -199,10 +214,116 @@ def fossen_rates(nu_u, nu_v, r, ur, vr, uc, vc, tau_u, tau_v, tau_r, p, du, dv, 
             select(general, p[inv + 6] * f_u + p[inv + 7] * f_v + p[inv + 8] * f_r, dr))
 
 
+def thruster_command(i, tau_u, tau_v, tau_r, p):
+    """``(K tau)_i``: thruster ``i``'s share of the demand ``tau`` [N, N, N m] before scaling
+    [N] (zero for an unused slot of the layout)."""
+    row = P_MIXING + 3 * i
+    return p[row] * tau_u + p[row + 1] * tau_v + p[row + 2] * tau_r
+
+
+def mixing_ratio(tau_u, tau_v, tau_r, p):
+    """The largest ratio of a mixed thrust ``(K tau)_i`` to its own limit on its side, forward
+    or reverse [-] (1: at the limit; 0 for a zero demand). Arithmetic and ufuncs only, as
+    :func:`closed_loop_rates`."""
+    ratio = 0.0 * tau_u
+    for i in range(MAX_THRUSTERS):
+        command = thruster_command(i, tau_u, tau_v, tau_r, p)
+        ratio = larger(ratio, larger(command * p[P_INV_FORWARD + i],
+                                     -command * p[P_INV_REVERSE + i]))
+    return ratio
+
+
+def allocated_force(tau_u, tau_v, tau_r, p):
+    """``B u`` [N, N, N m] of ArduSub's mixing of the demand ``tau``: ``u = K tau / s`` with
+    ``s = max(1, mixing_ratio)``, so that no thrust exceeds its forward or reverse limit and,
+    ``B K`` being the identity, the force keeps the direction of the demand
+    (:meth:`bluerov_cli.allocation.ThrusterLayout.mix`, rule ``scale``)."""
+    scale = larger(1.0, mixing_ratio(tau_u, tau_v, tau_r, p))
+    force_u, force_v, force_r = 0.0 * tau_u, 0.0 * tau_v, 0.0 * tau_r
+    for i in range(MAX_THRUSTERS):
+        thrust = thruster_command(i, tau_u, tau_v, tau_r, p) / scale
+        column = P_CONFIGURATION + 3 * i
+        force_u = force_u + p[column] * thrust
+        force_v = force_v + p[column + 1] * thrust
+        force_r = force_r + p[column + 2] * thrust
+    return force_u, force_v, force_r
+
+
+def thruster_force(tau_f_u, tau_f_v, tau_f_r, p, clip_u, clip_v, clip_r):
+    """The applied thrust [N, N, N m]: :func:`allocated_force` of the low-passed ``tau_f``
+    where the scenario's vehicle has thrusters, else the clipped ``(clip_u, clip_v, clip_r)``
+    as given (bit for bit)."""
+    force_u, force_v, force_r = allocated_force(tau_f_u, tau_f_v, tau_f_r, p)
+    flag = p[P_THRUSTERS]
+    return (select(flag, force_u, clip_u), select(flag, force_v, clip_v),
+            select(flag, force_r, clip_r))
+
+
+def saturation_margins(tau_f_u, tau_f_v, tau_f_r, p, thrusters):
+    """The switching functions of the thrust's kinks: ``|tau_f| - limit`` per axis [N, N, N m]
+    for the per-axis clip; for a vehicle with thrusters, ``mixing_ratio - 1`` [-], zero where
+    the mixing starts or stops scaling, and -1 twice (no other kink).
+
+    Parameters are those of :func:`closed_loop_rates` (``thrusters`` likewise a constant);
+    arithmetic and ufuncs only. Returns a tuple of three.
+    """
+    margin_u = np.abs(tau_f_u) - p[P_LIMIT]
+    margin_v = np.abs(tau_f_v) - p[P_LIMIT + 1]
+    margin_r = np.abs(tau_f_r) - p[P_LIMIT + 2]
+    if thrusters:
+        flag = p[P_THRUSTERS]
+        margin_u = select(flag, mixing_ratio(tau_f_u, tau_f_v, tau_f_r, p) - 1.0, margin_u)
+        margin_v = select(flag, -1.0 + 0.0 * margin_v, margin_v)
+        margin_r = select(flag, -1.0 + 0.0 * margin_r, margin_r)
+    return margin_u, margin_v, margin_r
+
+
+def thruster_thrusts(vehicle: Vehicle, tau_f) -> np.ndarray:
+    """Each thruster's thrust [N] that the simulation applies for the low-passed thrust
+    ``tau_f``: the mixing of :func:`allocated_force`, evaluated by the same functions.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        A vehicle with thrusters.
+    tau_f : numpy.ndarray, shape (3, m)
+        Recorded ``tau_f`` [N, N, N m].
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_thrusters, m)
+    """
+    tau_u, tau_v, tau_r = np.asarray(tau_f, dtype=float)
+    rows = {**_default_parameters(), **_thruster_terms(vehicle.thrusters)}
+    p = PARAMETERS.pack({name: np.reshape(value, (-1, 1)) for name, value in rows.items()},
+                        1)[:, 0]
+    scale = larger(1.0, mixing_ratio(tau_u, tau_v, tau_r, p))
+    return np.array([thruster_command(i, tau_u, tau_v, tau_r, p) / scale
+                     for i in range(len(vehicle.thrusters.thrusters))])
+
+
+def _default_parameters() -> dict:
+    """Zero for every parameter block (for :func:`thruster_thrusts`, which reads the thrusters'
+    blocks only)."""
+    return {block.name: np.zeros(len(block.rows)) for block in PARAMETERS.blocks}
+
+
+def larger(first, second):
+    """The larger of two values, NaN if either is NaN (NumPy's ``maximum``). The compiled engine
+    replaces it with the same choice written as comparisons."""
+    return np.maximum(first, second)
+
+
 def select(flag, if_set, otherwise):
     """``if_set`` where ``flag`` is non-zero, else ``otherwise`` (elementwise; each value
     unchanged). The compiled engine replaces it with the same choice on numbers."""
     return np.where(flag != 0.0, if_set, otherwise)
+
+
+def has_thrusters(p) -> bool:
+    """Whether any scenario of the packed parameters ``p`` (N_PARAMETERS, n) has a vehicle with
+    thrusters in the loop."""
+    return bool(np.any(p[P_THRUSTERS]))
 
 
 def has_fossen_form(p) -> bool:
@@ -216,7 +337,7 @@ def vector_field(x, u, p, out):
 
     Parameters are those of :func:`closed_loop_rates`, as arrays; ``out`` is shaped like ``x``.
     """
-    for row, rate in enumerate(closed_loop_rates(x, u, p, has_fossen_form(p))):
+    for row, rate in enumerate(closed_loop_rates(x, u, p, has_fossen_form(p), has_thrusters(p))):
         out[row] = rate
 
 
@@ -284,6 +405,12 @@ class BatchParameters:
         ``M_A``'s ``uu, uv, ur, vv, vr`` entries; 0 without added-mass Coriolis terms.
     cross_damping : numpy.ndarray, shape (6, n)
         Off-diagonal ``D_L``: ``uv, ur, vu, vr, ru, rv``.
+    thrusters : numpy.ndarray, shape (1, n)
+        1 where the vehicle has thrusters in the loop, 0 for the per-axis clip.
+    mixing_matrix, configuration_matrix : numpy.ndarray, shape (3 MAX_THRUSTERS, n)
+        ``K`` and ``B`` thruster by thruster (``K``'s row, ``B``'s column), zero in unused slots.
+    inverse_forward_limits, inverse_reverse_limits : numpy.ndarray, shape (MAX_THRUSTERS, n)
+        ``1 / forward_limit``, ``1 / reverse_limit`` [1/N], zero in unused slots.
     """
 
     inertia: np.ndarray
@@ -305,6 +432,11 @@ class BatchParameters:
     rigid_body_coriolis: np.ndarray
     added_mass_coriolis: np.ndarray
     cross_damping: np.ndarray
+    thrusters: np.ndarray
+    mixing_matrix: np.ndarray
+    configuration_matrix: np.ndarray
+    inverse_forward_limits: np.ndarray
+    inverse_reverse_limits: np.ndarray
 
     @property
     def n_scenarios(self) -> int:
@@ -346,26 +478,55 @@ def vehicle_parameters(vehicles) -> dict:
     -------
     dict of str to numpy.ndarray
         ``inertia``, ``linear_damping``, ``quadratic_damping``, ``lowpass_rad_s``,
-        ``thrust_limits`` and the terms of Fossen's general model (zero for a vehicle of the
-        paper's form, which does not use them), each C-contiguous, shape (rows, n).
+        ``thrust_limits`` (:attr:`Vehicle.axis_thrust_limits`), the terms of Fossen's general
+        model (zero for a vehicle of the paper's form, which does not use them) and those of
+        the thrusters (zero without them), each C-contiguous, shape (rows, n).
     """
 
     def column(values):
         # C-contiguous: ufuncs mixing memory orders are several times slower.
         return np.ascontiguousarray(np.array(values, dtype=float).T)
 
-    terms = {id(v): _fossen_terms(v) for v in vehicles}  # once per vehicle, not per scenario
+    unique = {id(v): v for v in vehicles}  # the terms once per vehicle, not per scenario
+    terms = {key: _fossen_terms(v) for key, v in unique.items()}
     fossen = [terms[id(v)] for v in vehicles]
+    thruster_terms = {key: _thruster_terms(v.thrusters) for key, v in unique.items()}
+    limits = {key: v.axis_thrust_limits for key, v in unique.items()}
     return dict(
         inertia=column([v.inertia for v in vehicles]),
         linear_damping=column([v.linear_damping for v in vehicles]),
         quadratic_damping=column([v.quadratic_damping for v in vehicles]),
         lowpass_rad_s=column([[v.lowpass_rad_s] for v in vehicles]),
-        thrust_limits=column([v.thrust_limits for v in vehicles]),
+        thrust_limits=column([limits[id(v)] for v in vehicles]),
         **{name: column([rows[i] for rows in fossen]) for i, name in enumerate(
             ("fossen_form", "inverse_mass_matrix", "rigid_body_coriolis", "added_mass_coriolis",
              "cross_damping"))},
+        **{name: column([thruster_terms[id(v)][name] for v in vehicles])
+           for name in THRUSTER_BLOCKS},
     )
+
+
+THRUSTER_BLOCKS = ("thrusters", "mixing_matrix", "configuration_matrix",
+                   "inverse_forward_limits", "inverse_reverse_limits")
+"""The parameter blocks of the thrusters in the loop."""
+
+
+def _thruster_terms(thrusters) -> dict:
+    """The packed rows of :data:`THRUSTER_BLOCKS` for one vehicle's
+    :class:`~bluerov_cli.allocation.ThrusterLayout` (zeros for None): the flag, ``K`` and ``B``
+    thruster by thruster, the inverse limits; unused slots zero."""
+    rows = {"thrusters": np.zeros(1), "mixing_matrix": np.zeros((MAX_THRUSTERS, 3)),
+            "configuration_matrix": np.zeros((MAX_THRUSTERS, 3)),
+            "inverse_forward_limits": np.zeros(MAX_THRUSTERS),
+            "inverse_reverse_limits": np.zeros(MAX_THRUSTERS)}
+    if thrusters is not None:
+        n = len(thrusters.thrusters)
+        rows["thrusters"][0] = 1.0
+        rows["mixing_matrix"][:n] = thrusters.mixing_matrix
+        rows["configuration_matrix"][:n] = thrusters.configuration_matrix.T
+        rows["inverse_forward_limits"][:n] = 1.0 / thrusters.upper
+        rows["inverse_reverse_limits"][:n] = -1.0 / thrusters.lower
+    return {name: value.ravel() for name, value in rows.items()}
 
 
 def _fossen_terms(vehicle: Vehicle):

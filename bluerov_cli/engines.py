@@ -22,7 +22,13 @@ from types import ModuleType
 
 import numpy as np
 
-from bluerov_cli.dynamics import BatchParameters, StepInputs, vector_field
+from bluerov_cli.dynamics import (
+    BatchParameters,
+    StepInputs,
+    has_thrusters,
+    saturation_margins,
+    vector_field,
+)
 from bluerov_cli.environment import NUMPY_CURRENT_KERNELS, CurrentKernels
 from bluerov_cli.integrate import Backend, Kinks, Stages
 from bluerov_cli.layout import TAU_F
@@ -54,6 +60,7 @@ class ClosedLoop(Backend):
     def __init__(self, params: BatchParameters):
         self.params = params
         self._packed = params.packed()
+        self._thrusters = has_thrusters(self._packed)
 
     def __call__(self, t, state, inputs: StepInputs, out=None):
         """Write ``dx/dt`` for every scenario into ``out`` and return it.
@@ -80,7 +87,12 @@ class ClosedLoop(Backend):
 
     def saturation_margin(self, state, columns=None):
         """``|tau_f| - limit`` [N, N, N m], shape (3, n): its zero crossings are the kinks of the
-        vector field where a thrust enters or leaves saturation."""
+        vector field where a thrust enters or leaves saturation; for a vehicle with thrusters,
+        where the mixing starts or stops scaling (:func:`~bluerov_cli.dynamics.saturation_margins`
+        of the state's columns ``columns`` of the batch, None for all)."""
+        if self._thrusters:
+            packed = self._packed if columns is None else self._packed[:, columns]
+            return np.array(saturation_margins(*state[TAU_F], packed, True))
         limits = self.params.thrust_limits
         if columns is not None:
             limits = limits[:, columns]

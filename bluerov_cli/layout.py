@@ -146,6 +146,10 @@ INPUTS = Layout(
 )
 """Inputs held over one step: a column of :attr:`bluerov_cli.dynamics.StepInputs.packed`."""
 
+MAX_THRUSTERS = 6
+"""Horizontal thrusters the simulation allocates to, at most (the parameter rows per thruster
+below); ArduSub's frames have four."""
+
 PARAMETERS = Layout(
     _body("inverse_inertia", ("1/kg", "1/kg", "1/(kg m^2)"), "1 / (m + m_A) per axis"),
     _body("linear_damping", ("N s/m", "N s/m", "N m s/rad"), "d_lin per axis"),
@@ -183,6 +187,24 @@ PARAMETERS = Layout(
                 (("uv", "N s/m"), ("ur", "N s/rad"), ("vu", "N s/m"), ("vr", "N s/rad"),
                  ("ru", "N s"), ("rv", "N s"))),
           "off-diagonal linear damping D_L (row: force, column: velocity)"),
+    # Thrusters in the loop (bluerov_cli.allocation): ArduSub's mixing of the low-passed thrust
+    # tau_f; unused by a vehicle without [thrusters], and unused slots are zero.
+    Block("thrusters", (Row("thrusters", "-"),),
+          "1 to apply the allocated thrust B u, 0 for the per-axis clip"),
+    Block("mixing_matrix",
+          tuple(Row(f"mixing_{i + 1}_{axis}", unit) for i in range(MAX_THRUSTERS)
+                for axis, unit in (("surge", "-"), ("sway", "-"), ("yaw", "1/m"))),
+          "K = F (B F)^-1, thruster by thruster: thrust per unit of demanded X, Y, N"),
+    Block("configuration_matrix",
+          tuple(Row(f"configuration_{i + 1}_{axis}", unit) for i in range(MAX_THRUSTERS)
+                for axis, unit in (("surge", "-"), ("sway", "-"), ("yaw", "m"))),
+          "B, thruster by thruster: X, Y, N per newton of thrust"),
+    Block("inverse_forward_limits",
+          tuple(Row(f"inverse_forward_limit_{i + 1}", "1/N") for i in range(MAX_THRUSTERS)),
+          "1 / forward thrust limit per thruster"),
+    Block("inverse_reverse_limits",
+          tuple(Row(f"inverse_reverse_limit_{i + 1}", "1/N") for i in range(MAX_THRUSTERS)),
+          "1 / reverse thrust limit per thruster"),
 )
 """Constants of one scenario: a column of :meth:`bluerov_cli.dynamics.BatchParameters.packed`."""
 
@@ -205,6 +227,11 @@ P_FOSSEN, P_INV_MASS, P_RIGID, P_ADDED, P_CROSS = (
     PARAMETERS[block].start
     for block in ("fossen_form", "inverse_mass_matrix", "rigid_body_coriolis",
                   "added_mass_coriolis", "cross_damping"))
+# Thrusters: a flag, K (three rows per thruster), B (three per thruster), 1/limits (one each).
+P_THRUSTERS, P_MIXING, P_CONFIGURATION, P_INV_FORWARD, P_INV_REVERSE = (
+    PARAMETERS[block].start
+    for block in ("thrusters", "mixing_matrix", "configuration_matrix",
+                  "inverse_forward_limits", "inverse_reverse_limits"))
 N_PARAMETERS = len(PARAMETERS)
 
 RECORDED_SIGNALS = {row.name: i for i, row in enumerate(STATES.rows) if row.column is not None}

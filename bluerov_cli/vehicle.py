@@ -82,8 +82,9 @@ class Vehicle:
         Whether the added mass acts on the relative acceleration ``nu_r'`` with its Coriolis and
         centripetal term ``C_A(nu_r) nu_r``; if not, it acts on ``nu'`` alone, as in the paper.
     thrusters : ThrusterLayout or None
-        The horizontal thrusters (:mod:`bluerov_cli.allocation`), for allocation and capability
-        analyses; the simulation applies ``thrust_limits``. None: no thrusters given.
+        The horizontal thrusters (:mod:`bluerov_cli.allocation`): the simulation applies their
+        mixed thrust instead of the clip of ``thrust_limits``, and allocation and capability
+        analyses use them. None: no thrusters given, the per-axis clip.
     """
 
     name: str
@@ -110,6 +111,19 @@ class Vehicle:
         return bool(self.rigid_body_coriolis or self.added_mass_coriolis
                     or any(self.center_of_gravity_m) or any(self.added_mass_coupling)
                     or np.any(np.asarray(self.cross_damping)))
+
+    @property
+    def axis_thrust_limits(self) -> tuple[float, float, float]:
+        """Per-axis thrust limits [N, N, N m] of what the simulation applies: ``thrust_limits``
+        for the per-axis clip; with thrusters, the largest pure surge and sway force and yaw
+        moment their mixing reaches, the smaller of the two ways
+        (:meth:`~bluerov_cli.allocation.ThrusterLayout.axis_limits`, method ``scale``). The
+        controllers' clamp and the thrust metrics take these."""
+        if self.thrusters is None:
+            return tuple(self.thrust_limits)
+        reach = self.thrusters.axis_limits("scale")
+        return tuple(min(reach[f"{axis}+"], reach[f"{axis}-"])
+                     for axis in ("surge", "sway", "yaw"))
 
     @property
     def inertia(self) -> np.ndarray:
