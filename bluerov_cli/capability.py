@@ -19,8 +19,9 @@ frame.
   direction × speed × sample in one batch (:func:`dynamic_scenarios`, :func:`station_errors`);
   a direction's dynamic capability is the largest grid speed at which, as at every lower grid
   speed, the 95th percentile over the samples of the p95 horizontal error after the transient
-  stays within the bound (:func:`dynamic_curve`). The simulated vehicle applies the per-axis clip
-  (no in-loop allocation yet).
+  stays within the bound (:func:`dynamic_curve`). The simulated vehicle applies its thrusters'
+  mixed force (ArduSub's mixing, :func:`bluerov_cli.dynamics.allocated_force`), or the per-axis
+  clip without thrusters.
 """
 
 from __future__ import annotations

@@ -742,8 +742,8 @@ def capability(
 
     Static: the thrust that holds against the steady drag (per-axis clip; thrusters where the
     vehicle file has them). Dynamic: every direction × speed × sample in one batch with the
-    case's controller, noise and current variation, on the per-axis clip (no in-loop allocation
-    yet). Writes capability.csv, dynamic.csv, plots/capability.png, manifest.toml.
+    case's controller, noise and current variation, on the thrusters' mixing (the per-axis clip
+    without [thrusters]). Writes capability.csv, dynamic.csv, plots/capability.png, manifest.toml.
     """
     from bluerov_cli.studies.capability import CapabilityStudy
 

@@ -200,13 +200,13 @@ class ThrusterTable(FileTable):
     """Largest reverse thrust [N], at supply_voltage_v."""
     supply_voltage_v: Positive
     time_constant_s: Positive | None = None
-    """First-order lag [s] (recorded; not simulated yet)."""
+    """First-order lag [s] (recorded; the simulation's lag is [propulsion]'s low-pass)."""
     factors: triple(Real) | None = None
     """ArduSub's (forward, lateral, yaw) mixing factors; every thruster or none."""
 
 
 class ThrustersTable(FileTable):
-    """The horizontal thrusters; the simulation still applies the clip of [propulsion]."""
+    """The horizontal thrusters; the simulation applies their mixed force (ArduSub's mixing)."""
 
     layout: Text = ""
     thruster: Annotated[list[ThrusterTable], Field(min_length=3)]

@@ -30,9 +30,16 @@ import pandas as pd
 
 from bluerov_cli import __version__
 from bluerov_cli.config import dump_toml
+from bluerov_cli.dynamics import thruster_thrusts
 from bluerov_cli.engines import ENGINE
 from bluerov_cli.errors import BluerovError
-from bluerov_cli.layout import CSV_DEGREES, STATES, TIMESERIES_COLUMNS, TIMESERIES_UNITS
+from bluerov_cli.layout import (
+    CSV_DEGREES,
+    STATES,
+    THRUST_COLUMNS,
+    TIMESERIES_COLUMNS,
+    TIMESERIES_UNITS,
+)
 from bluerov_cli.metric_registry import AXIS_UNITS, METRICS
 
 CSV_FLOAT_FORMAT = "%.10g"
@@ -530,9 +537,14 @@ def gains_frame(gain_sets: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+TAU_F_SIGNALS = STATES.names[STATES["tau_f"]]
+"""The recorded low-passed thrust from which the thrusters' thrusts follow."""
+
+
 def timeseries_frame(result, columns=None) -> pd.DataFrame:
     """Trajectories in long format (one row per scenario and record time), angles in degrees:
-    the columns and units of :data:`bluerov_cli.layout.TIMESERIES_COLUMNS`.
+    the columns and units of :data:`bluerov_cli.layout.TIMESERIES_COLUMNS`, and for a vehicle
+    with thrusters each thruster's thrust [N] (:data:`bluerov_cli.layout.THRUST_COLUMNS`).
 
     Parameters
     ----------
@@ -548,6 +560,10 @@ def timeseries_frame(result, columns=None) -> pd.DataFrame:
                  "time_s": result.time_s}
         for name in result.signals:
             block[name] = result.signal(name)[:, c]
+        if scenario.vehicle.thrusters is not None and set(TAU_F_SIGNALS) <= set(result.signals):
+            # Each thruster's thrust, a function of the recorded tau_f (no state of its own).
+            thrusts = thruster_thrusts(scenario.vehicle, [block[name] for name in TAU_F_SIGNALS])
+            block.update(zip(THRUST_COLUMNS, thrusts))
         blocks.append(pd.DataFrame(block))
     frame = pd.concat(blocks, ignore_index=True)
     for name in result.signals:

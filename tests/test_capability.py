@@ -152,7 +152,7 @@ def test_capability_command(tmp_path):
                                       "--direction-step", "90", "--speeds", "3", "--samples",
                                       "2", "--duration", "30", "--out", str(out)])
     assert result.exit_code == 0, result.output
-    assert "no in-loop thrust allocation yet" in result.output
+    assert "applies its thrusters' mixed force" in result.output
     for name in ("capability.csv", "dynamic.csv", "manifest.toml", "plots/capability.png"):
         assert (out / name).is_file(), name
     loaded = CapabilityResult.load(out)

@@ -18,6 +18,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
 
 from bluerov_cli import results  # noqa: E402
+from bluerov_cli.dynamics import thruster_thrusts  # noqa: E402
 from bluerov_cli.metrics import setpoint_response  # noqa: E402
 from bluerov_cli.plots.parts import FIGURE_FORMATS as FIGURE_FORMATS  # noqa: E402 (re-exported)
 from bluerov_cli.plots.parts import (  # noqa: E402
@@ -165,16 +166,54 @@ def plot_thrust(result, *, axes=None, title=None, transient_s=TRANSIENT_S):
     return finish_time_grid(fig, grid, title, transient_s)
 
 
+def plot_thrusters(result, *, axes=None, title=None, transient_s=TRANSIENT_S):
+    """Each thruster's thrust against its forward and reverse limits (dashed), one row per
+    thruster, for a vehicle with thrusters: the mixing of the recorded low-passed thrust
+    (:func:`bluerov_cli.dynamics.thruster_thrusts`, what the simulation applied); the transient
+    beside the whole record.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        Its scenarios' vehicle has thrusters; several samples give the median and the 5-95 %
+        band.
+    axes : array of matplotlib Axes, shape (n_thrusters, 2), optional
+    title : str, optional
+    transient_s : float
+        Length of the transient [s] (:func:`transient_length`).
+    """
+    vehicle = result.scenarios[0].vehicle
+    units = vehicle.thrusters.thrusters
+    tau_f = np.stack([result.signal(name) for name in results.TAU_F_SIGNALS])  # (3, t, samples)
+    thrust = thruster_thrusts(vehicle, tau_f.reshape(3, -1)).reshape(len(units), *tau_f.shape[1:])
+    fig, grid = time_grid(axes, len(units), sharey=True, row_height=1.9)
+    t = result.time_s
+    transient_s = transient_length(t, transient_s)
+    for row, unit in enumerate(units):
+        time_pair(grid[row], t, thrust[row], transient_s=transient_s, color="C0",
+                  label="thrust" if row == 0 else None)
+        for ax in grid[row]:
+            for limit, name in ((unit.forward_limit_n, "forward limit"),
+                                (-unit.reverse_limit_n, "reverse limit")):
+                ax.axhline(limit, color="C3" if limit > 0 else "C4", ls="--", lw=0.9,
+                           label=name if row == 0 and ax is grid[0, 0] else None)
+        grid[row, 0].set_ylabel(f"{unit.name} [N]", fontsize=8)
+    return finish_time_grid(fig, grid, title, transient_s)
+
+
 def write_run_plots(folder, result, *, title, figure_format="png") -> list:
-    """The figures of ``bluerov run`` into ``folder``: positions, track and thrust.
+    """The figures of ``bluerov run`` into ``folder``: positions, track and thrust, and for a
+    vehicle with thrusters each thruster's thrust against its limits.
 
     Returns the paths written.
     """
-    return write_all(folder, {
+    figures = {
         "positions": plot_positions(result, title=f"{title}: position and heading"),
         "track": plot_track(result, title=f"{title}: track"),
-        "thrust": plot_thrust(result, title=f"{title}: thrust, command and applied")}.items(),
-        figure_format)
+        "thrust": plot_thrust(result, title=f"{title}: thrust, command and applied")}
+    if result.scenarios[0].vehicle.thrusters is not None:
+        figures["thrusters"] = plot_thrusters(result, title=f"{title}: thrusters")
+    return write_all(folder, figures.items(), figure_format)
 
 
 AXIS_TITLES = {"surge": "surge (x)", "sway": "sway (y)", "yaw": "yaw (heading)"}

@@ -37,8 +37,9 @@ from bluerov_cli.studies.common import (
 DYNAMIC_SPEED_MARGIN = 1.2
 """The dynamic speeds reach this multiple of the largest static capability (clip) [-]."""
 
-NO_ALLOCATION_NOTE = ("the simulated vehicle applies the per-axis clip of [propulsion] (no "
-                      "in-loop thrust allocation yet): the dynamic curve is the clip's")
+NO_ALLOCATION_NOTE = ("the simulated vehicle applies its thrusters' mixed force (ArduSub's "
+                      "mixing) where the vehicle file has [thrusters], else the per-axis clip "
+                      "of [propulsion]")
 """Said in the manifest and the command's output."""
 
 
