@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bluerov_cli.config import load_case
+from bluerov_cli.config import load_case, load_vehicle
 from bluerov_cli.environment import CurrentModel
 from bluerov_cli.simulate import simulate
 
@@ -42,10 +42,11 @@ ROOT = Path(__file__).resolve().parents[2]
 BASE = ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml"
 
 
-def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: bool = True
-                                ) -> float:
+def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: bool = True,
+                                vehicle=None) -> float:
     """Engine cost with noise (lv1) and the Gauss-Markov current (cv 0.1) on, steady state;
-    with ``noise`` false, the noise off and the current constant (no random draws).
+    with ``noise`` false, the noise off and the current constant (no random draws); the base
+    case's vehicle unless ``vehicle`` is given.
 
     A first run of the same batch for a few seconds (the saturated start-up included) loads the
     compiled kernels that batch needs, numba's once-per-process cost, before the timed run.
@@ -54,6 +55,8 @@ def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: 
     template = case.scenarios()[0]
     if not noise:
         template = still(template)
+    if vehicle is not None:
+        template = replace(template, vehicle=vehicle)
     scenarios = [replace(template, duration_s=simulated_s, index=k, sample=k)
                  for k in range(n_scenarios)]
     simulate([replace(sc, duration_s=min(simulated_s, 2.0)) for sc in scenarios], signals=())
@@ -69,6 +72,30 @@ def still(scenario):
     return replace(scenario, noise_sigma=(0.0, 0.0, 0.0),
                    current=CurrentModel(current.speed_mps, current.heading_deg, cv=0.0,
                                         correlation_time_s=current.correlation_time_s))
+
+
+def vehicle_rows(n_scenarios: int, simulated_s: float, repeats: int = 3) -> list[dict]:
+    """The engine on the paper's model and on the BlueROV2 Heavy (Fossen's form with Coriolis
+    terms, its four thrusters mixed in the loop), the base case otherwise, measured in turn
+    ``repeats`` times in the same run (the fastest of each kept: the machine is shared), and
+    their ratio."""
+    heavy = load_vehicle(ROOT / "configs" / "vehicles" / "bluerov2-heavy.toml")
+    times = {"paper": [], "heavy": []}
+    for _ in range(repeats):
+        times["paper"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s))
+        times["heavy"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s,
+                                                          vehicle=heavy))
+    paper, allocated = min(times["paper"]), min(times["heavy"])
+    case = f"{n_scenarios} scenarios"
+    print(f"engine {n_scenarios} scenarios, paper's model: {paper:.0f} ns per scenario-step; "
+          f"BlueROV2 Heavy with allocation: {allocated:.0f} ns ({allocated / paper:.2f} x)",
+          flush=True)
+    return [{"benchmark": "engine, paper's model", "case": case, "value": paper,
+             "unit": "ns/scenario-step"},
+            {"benchmark": "engine, Heavy with allocation", "case": case, "value": allocated,
+             "unit": "ns/scenario-step"},
+            {"benchmark": "engine, Heavy with allocation", "case": case,
+             "value": allocated / paper, "unit": "x the paper's model"}]
 
 
 def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
@@ -251,6 +278,7 @@ def main(argv=None):
         print(f"engine {n:>5} scenarios: {ns:10.0f} ns per scenario-step", flush=True)
 
     rows += c_reference_rows(1024, 60.0 * scale)
+    rows += vehicle_rows(1024, 60.0 * scale)
 
     # The alternatives are slow on the noisy case: 60 s of it (20 s for the slowest), and
     # 600 s of the noise-free one.
