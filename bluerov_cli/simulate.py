@@ -282,7 +282,7 @@ class SimulationResult:
         """
         setpoints = np.array([sc.target for sc in self.scenarios], dtype=float).T
         initial = np.array([sc.initial_state[:3] for sc in self.scenarios], dtype=float).T
-        limits = np.array([sc.vehicle.thrust_limits for sc in self.scenarios], dtype=float).T
+        limits = np.array([sc.vehicle.axis_thrust_limits for sc in self.scenarios], dtype=float).T
         transient = np.array([np.nan if sc.metrics.transient_s is None else sc.metrics.transient_s
                               for sc in self.scenarios], dtype=float)
         records = {}

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -112,7 +113,7 @@ class Vehicle:
                     or any(self.center_of_gravity_m) or any(self.added_mass_coupling)
                     or np.any(np.asarray(self.cross_damping)))
 
-    @property
+    @cached_property
     def axis_thrust_limits(self) -> tuple[float, float, float]:
         """Per-axis thrust limits [N, N, N m] of what the simulation applies: ``thrust_limits``
         for the per-axis clip; with thrusters, the largest pure surge and sway force and yaw

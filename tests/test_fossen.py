@@ -458,3 +458,20 @@ def test_heavy_case_plants_follow_the_closed_form(tmp_path):
     terms = {(state, source) for state, source, _ in tuning.coupling_terms(case,
                                                                           "operating-point")}
     assert {("r", "u"), ("r", "v")} <= terms  # d/du and d/dv of (m_A,v - m_A,u) u_r v_r
+
+
+@pytest.mark.parametrize("name", ["bluerov2-heavy.toml", "bluerov2.toml"])
+def test_numerical_jacobian_through_the_thrusters_mixing(name):
+    """With the thrusters in the loop, the full model's Jacobian in the low-passed thrust is
+    ``M^-1 B K = M^-1`` at operating points inside the mixing's reach (central differences of
+    the whole vector field, to 1e-6), as the linearised plants take it; the loop does mix (the
+    vehicle has thrusters and the per-axis clip's limits are not the mixing's)."""
+    vehicle = load_vehicle(VEHICLES / name)
+    assert vehicle.thrusters is not None
+    assert vehicle.axis_thrust_limits != tuple(vehicle.thrust_limits)
+    inverse = np.linalg.inv(vehicle.mass_matrix)
+    for op in _points(vehicle):
+        assert vehicle.thrusters.mixing_scale(op.thrust) > 1.0  # inside the reach
+        numerical = numerical_linearisation(vehicle, op)
+        assert_allclose(numerical.a[3:6, 6:9], inverse, rtol=1e-6,
+                        atol=1e-6 * np.abs(inverse).max())
