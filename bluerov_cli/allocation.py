@@ -263,6 +263,28 @@ class ThrusterLayout:
 
 
 @dataclass(frozen=True)
+class MixingReach:
+    """What ArduSub's mixing (rule ``scale``) of a :class:`ThrusterLayout` reaches, as
+    :class:`AxisClip` gives the clip's: the propulsion the simulation applies to a vehicle with
+    thrusters, for capability analyses.
+
+    Parameters
+    ----------
+    layout : ThrusterLayout
+    """
+
+    layout: ThrusterLayout
+
+    def attainable_scale(self, direction) -> float:
+        """:meth:`ThrusterLayout.mixing_scale` [-]."""
+        return self.layout.mixing_scale(direction)
+
+    def axis_limits(self, method: str = "scale") -> dict[str, float]:
+        """As :meth:`ThrusterLayout.axis_limits` with ``method="scale"`` (for either method)."""
+        return self.layout.axis_limits("scale")
+
+
+@dataclass(frozen=True)
 class AxisClip:
     """The paper's propulsion limit: each of surge, sway and yaw clipped on its own.
 

@@ -31,7 +31,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from bluerov_cli.allocation import AxisClip, ThrusterLayout
+from bluerov_cli.allocation import AxisClip, MixingReach, ThrusterLayout
 from bluerov_cli.environment import CurrentModel
 from bluerov_cli.linearize import operating_point
 from bluerov_cli.simulate import METRIC_SIGNALS, Scenario, simulate
@@ -47,9 +47,10 @@ SAMPLE_PERCENTILE = 95.0
 """The dynamic figure is this percentile over the samples [%]."""
 UNHELD_ERROR_M = 1e300
 """The error of a diverged run in :func:`dynamic_curve` [m]."""
-FORCE_MODELS = ("clip", "thrusters")
-"""Propulsion of a static analysis: the per-axis clip (what the simulation applies) or the
-thrusters' attainable set under optimal allocation."""
+FORCE_MODELS = ("clip", "thrusters", "applied")
+"""Propulsion of a static analysis: the per-axis clip, the thrusters' attainable set under
+optimal allocation, or what the simulation applies (the thrusters' mixing where the vehicle has
+thrusters, else the clip)."""
 
 
 def holding_force(vehicle: Vehicle, speed_mps: float, direction_deg: float) -> np.ndarray:
@@ -66,9 +67,15 @@ def holding_force(vehicle: Vehicle, speed_mps: float, direction_deg: float) -> n
     return operating_point(vehicle, CurrentModel(speed_mps, direction_deg), 0.0).thrust
 
 
-def force_limits(vehicle: Vehicle, model: str = "clip") -> AxisClip | ThrusterLayout:
-    """The propulsion's reachable set: ``clip`` (the vehicle's per-axis limits) or
-    ``thrusters`` (its :class:`~bluerov_cli.allocation.ThrusterLayout`)."""
+def force_limits(vehicle: Vehicle, model: str = "clip"
+                 ) -> AxisClip | ThrusterLayout | MixingReach:
+    """The propulsion's reachable set: ``clip`` (the vehicle's per-axis limits), ``thrusters``
+    (its :class:`~bluerov_cli.allocation.ThrusterLayout`, optimal allocation) or ``applied``
+    (what the simulation applies: :class:`~bluerov_cli.allocation.MixingReach` of the
+    thrusters, the clip without them)."""
+    if model == "applied":
+        return (AxisClip(tuple(vehicle.thrust_limits)) if vehicle.thrusters is None
+                else MixingReach(vehicle.thrusters))
     if model == "clip":
         return AxisClip(tuple(vehicle.thrust_limits))
     if model == "thrusters":

@@ -273,8 +273,8 @@ def saturation_margins(tau_f_u, tau_f_v, tau_f_r, p, thrusters):
     if thrusters:
         flag = p[P_THRUSTERS]
         margin_u = select(flag, mixing_ratio(tau_f_u, tau_f_v, tau_f_r, p) - 1.0, margin_u)
-        margin_v = select(flag, -1.0 + 0.0 * margin_v, margin_v)
-        margin_r = select(flag, -1.0 + 0.0 * margin_r, margin_r)
+        margin_v = select(flag, -1.0, margin_v)
+        margin_r = select(flag, -1.0, margin_r)
     return margin_u, margin_v, margin_r
 
 

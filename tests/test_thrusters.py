@@ -237,3 +237,23 @@ def test_compiled_runs_split_at_the_mixings_kinks_as_the_step_by_step_path(
     assert sum(runs) < n_steps  # some steps were left to the split at a kink
     side = field.saturation_margin(fast.state) > 0
     assert side.shape == (3, len(scenarios))
+
+
+def test_applied_reach_is_the_mixings_and_within_the_optimal_one():
+    """capability's ``applied`` propulsion of a thruster vehicle is the mixing's reach: the
+    largest multiple of a direction the loop applies unscaled (its thrusts then touch a limit),
+    never beyond the optimal allocation's linear programme; the clip's without thrusters."""
+    from bluerov_cli import capability
+    from bluerov_cli.allocation import AxisClip
+
+    reach = capability.force_limits(HEAVY, "applied")
+    layout = HEAVY.thrusters
+    for d in demands(20, 8).T:
+        s = reach.attainable_scale(d)
+        assert s <= layout.attainable_scale(d) * (1 + 1e-9)
+        thrust = dynamics.thruster_thrusts(HEAVY, (s * d)[:, None])[:, 0]
+        touching = np.isclose(thrust, layout.upper) | np.isclose(thrust, layout.lower)
+        assert touching.any()
+    assert reach.axis_limits()["surge+"] == pytest.approx(4 * 39.913 * np.cos(np.pi / 4))
+    paper = load_vehicle(VEHICLES / "bluerov2-paper.toml")
+    assert capability.force_limits(paper, "applied") == AxisClip(tuple(paper.thrust_limits))

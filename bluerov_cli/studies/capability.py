@@ -44,10 +44,10 @@ NO_ALLOCATION_NOTE = ("the simulated vehicle applies its thrusters' mixed force 
 
 
 def current_warning(case: config.Case) -> str | None:
-    """One line if the case's mean current is beyond the static capability (per-axis clip, what
-    the simulation applies) in its direction relative to the set-point heading, else None."""
+    """One line if the case's mean current is beyond the static capability (of what the
+    simulation applies) in its direction relative to the set-point heading, else None."""
     direction = case.current.heading_deg - math.degrees(case.setpoint[2])
-    limits = capability.force_limits(case.vehicle, "clip")
+    limits = capability.force_limits(case.vehicle, "applied")
     force = capability.holding_force(case.vehicle, case.current.speed_mps, direction)
     if limits.attainable_scale(force) >= 1.0:  # held: no need to search for the limit speed
         return None
