@@ -294,18 +294,30 @@ def thruster_thrusts(vehicle: Vehicle, tau_f) -> np.ndarray:
     numpy.ndarray, shape (n_thrusters, m)
     """
     tau_u, tau_v, tau_r = np.asarray(tau_f, dtype=float)
-    rows = {**_default_parameters(), **_thruster_terms(vehicle.thrusters)}
-    p = PARAMETERS.pack({name: np.reshape(value, (-1, 1)) for name, value in rows.items()},
-                        1)[:, 0]
+    p = _thruster_column(vehicle)
     scale = larger(1.0, mixing_ratio(tau_u, tau_v, tau_r, p))
     return np.array([thruster_command(i, tau_u, tau_v, tau_r, p) / scale
                      for i in range(len(vehicle.thrusters.thrusters))])
 
 
-def _default_parameters() -> dict:
-    """Zero for every parameter block (for :func:`thruster_thrusts`, which reads the thrusters'
-    blocks only)."""
-    return {block.name: np.zeros(len(block.rows)) for block in PARAMETERS.blocks}
+def applied_thrust(vehicle: Vehicle, tau_f) -> np.ndarray:
+    """The thrust the simulation applies for the low-passed thrust ``tau_f`` (3, m)
+    [N, N, N m]: the per-axis clip of ``thrust_limits``, or for a vehicle with thrusters
+    :func:`allocated_force`; shape (3, m)."""
+    tau = np.asarray(tau_f, dtype=float)
+    if vehicle.thrusters is None:
+        limits = np.asarray(vehicle.thrust_limits, dtype=float)[:, None]
+        return saturate(tau, limits)
+    return np.array(allocated_force(*tau, _thruster_column(vehicle)))
+
+
+def _thruster_column(vehicle: Vehicle) -> np.ndarray:
+    """One packed parameter column with the thrusters' rows of ``vehicle`` and zeros elsewhere
+    (for the functions of the mixing, which read only those)."""
+    rows = {block.name: np.zeros(len(block.rows)) for block in PARAMETERS.blocks}
+    rows.update(_thruster_terms(vehicle.thrusters))
+    return PARAMETERS.pack({name: np.reshape(value, (-1, 1)) for name, value in rows.items()},
+                           1)[:, 0]
 
 
 def larger(first, second):

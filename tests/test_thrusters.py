@@ -257,3 +257,13 @@ def test_applied_reach_is_the_mixings_and_within_the_optimal_one():
     assert reach.axis_limits()["surge+"] == pytest.approx(4 * 39.913 * np.cos(np.pi / 4))
     paper = load_vehicle(VEHICLES / "bluerov2-paper.toml")
     assert capability.force_limits(paper, "applied") == AxisClip(tuple(paper.thrust_limits))
+
+
+def test_applied_thrust_is_the_clip_or_the_mixing():
+    tau = demands(50, 9) * 300.0
+    paper = load_vehicle(VEHICLES / "bluerov2-paper.toml")
+    limits = np.asarray(paper.thrust_limits)[:, None]
+    np.testing.assert_array_equal(dynamics.applied_thrust(paper, tau), np.clip(tau, -limits,
+                                                                              limits))
+    assert_allclose(dynamics.applied_thrust(HEAVY, tau), HEAVY.thrusters.mix(tau).achieved,
+                    rtol=1e-12, atol=1e-12)

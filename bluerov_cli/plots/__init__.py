@@ -18,7 +18,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
 
 from bluerov_cli import results  # noqa: E402
-from bluerov_cli.dynamics import thruster_thrusts  # noqa: E402
+from bluerov_cli.dynamics import applied_thrust, thruster_thrusts  # noqa: E402
 from bluerov_cli.metrics import setpoint_response  # noqa: E402
 from bluerov_cli.plots.parts import FIGURE_FORMATS as FIGURE_FORMATS  # noqa: E402 (re-exported)
 from bluerov_cli.plots.parts import (  # noqa: E402
@@ -126,8 +126,9 @@ panel is scaled to the thrust and the limits are named in it."""
 def plot_thrust(result, *, axes=None, title=None, transient_s=TRANSIENT_S):
     """Thrust per axis, each row on its own scale: the command (the low-passed PID output
     before saturation, recorded) and the applied thrust (the command clipped at the limits,
-    the model's per-axis saturation), the limits dashed where the thrust comes near them and
-    named otherwise; the transient beside the whole record.
+    the model's per-axis saturation, or for a vehicle with thrusters their mixed force against
+    the mixing's per-axis reach), the limits dashed where the thrust comes near them and named
+    otherwise; the transient beside the whole record.
 
     Parameters
     ----------
@@ -141,14 +142,17 @@ def plot_thrust(result, *, axes=None, title=None, transient_s=TRANSIENT_S):
     fig, grid = time_grid(axes, 3, sharey=True)
     t = result.time_s
     transient_s = transient_length(t, transient_s)
-    limits = result.scenarios[0].vehicle.thrust_limits
+    vehicle = result.scenarios[0].vehicle
+    limits = vehicle.axis_thrust_limits
+    commands = np.stack([result.signal(name) for name in THRUST_LABELS])
+    applied_all = applied_thrust(vehicle, commands.reshape(3, -1)).reshape(commands.shape)
+    kind = "applied (clipped)" if vehicle.thrusters is None else "applied (mixed)"
     for row, (name, limit) in enumerate(zip(THRUST_LABELS, limits)):
-        command = result.signal(name)
-        applied = np.clip(command, -limit, limit)
+        command, applied = commands[row], applied_all[row]
         time_pair(grid[row], t, command, transient_s=transient_s, color="C1", lw=1.6,
                    label="command" if row == 0 else None)
         time_pair(grid[row], t, applied, transient_s=transient_s, color="C0", lw=1.0,
-                   ls="--", label="applied (clipped)" if row == 0 else None)
+                   ls="--", label=kind if row == 0 else None)
         peak = float(np.nanmax(np.abs(command))) if np.isfinite(command).any() else 0.0
         unit = THRUST_LABELS[name].split("[")[1].rstrip("]")
         if peak >= LIMIT_IN_REACH * limit:
