@@ -347,24 +347,46 @@ def _rk4_steps(sources, fossen, thrusters):
 RK4_STEPS = {kind: _rk4_steps(SOURCES_DIGEST, *kind) for kind in KINDS}
 
 
-def _kind(p) -> tuple[bool, bool]:
-    """The kind of batch of the packed parameters ``p``: ``(fossen, thrusters)``."""
+def _batch_margins(sources):
+    @njit(cache=True)
+    def batch_margins(x, p, out):
+        """:func:`bluerov_cli.dynamics.saturation_margins` of every column of ``x``
+        (N_STATES, n) of a batch with thrusters into ``out`` (N_THRUSTS, n), with the packed
+        parameters ``p`` (N_PARAMETERS, n)."""
+        sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
+        for k in range(x.shape[1]):
+            margin = margins(x[TAU_F0, k], x[TAU_F0 + 1, k], x[TAU_F0 + 2, k],
+                             _parameters(p, k), True)
+            for i in range(N_THRUSTS):
+                out[i, k] = margin[i]
+
+    return batch_margins
+
+
+batch_margins = _batch_margins(SOURCES_DIGEST)
+
+
+def kind(p) -> tuple[bool, bool]:
+    """The kind of batch of the packed parameters ``p``: ``(fossen, thrusters)``, the key of
+    the kernels compiled for it."""
     return dynamics.has_fossen_form(p), dynamics.has_thrusters(p)
 
 
-def batch_field(x, u, p, out):
+def batch_field(x, u, p, out, batch_kind=None):
     """``closed_loop_rates`` of every column of ``x`` into ``out`` (see ``_batch_field``), by
-    the kernel compiled for the batch's vehicles."""
-    BATCH_FIELD[_kind(p)](x, u, p, out)
+    the kernel compiled for the batch's vehicles (``batch_kind``, :func:`kind` of ``p`` if
+    None)."""
+    BATCH_FIELD[batch_kind or kind(p)](x, u, p, out)
 
 
-def rk4_step(x, u, p, h, out):
+def rk4_step(x, u, p, h, out, batch_kind=None):
     """One classical RK4 step of every column of ``x`` into ``out`` (see ``_rk4_step``), by the
-    kernel compiled for the batch's vehicles."""
-    RK4_STEP[_kind(p)](x, u, p, h, out)
+    kernel compiled for the batch's vehicles (``batch_kind`` as for :func:`batch_field`)."""
+    RK4_STEP[batch_kind or kind(p)](x, u, p, h, out)
 
 
-def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
+def rk4_steps(x, u_steps, p, h, side, check_side, limits, work, batch_kind=None):
     """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x`` (see
-    ``_rk4_steps``), by the kernel compiled for the batch's vehicles; returns the steps taken."""
-    return RK4_STEPS[_kind(p)](x, u_steps, p, h, side, check_side, limits, work)
+    ``_rk4_steps``), by the kernel compiled for the batch's vehicles (``batch_kind`` as for
+    :func:`batch_field`); returns the steps taken."""
+    return RK4_STEPS[batch_kind or kind(p)](x, u_steps, p, h, side, check_side, limits, work)

@@ -25,6 +25,7 @@ import numpy as np
 from bluerov_cli.dynamics import (
     BatchParameters,
     StepInputs,
+    has_fossen_form,
     has_thrusters,
     saturation_margins,
     vector_field,
@@ -55,12 +56,16 @@ class ClosedLoop(Backend):
     ----------
     params : BatchParameters
         Constants of the batch.
+    packed : numpy.ndarray, optional
+        ``params.packed()``, if at hand.
     """
 
-    def __init__(self, params: BatchParameters):
+    def __init__(self, params: BatchParameters, packed: np.ndarray | None = None):
         self.params = params
-        self._packed = params.packed()
-        self._thrusters = has_thrusters(self._packed)
+        self._packed = params.packed() if packed is None else packed
+        # The kind of batch, (Fossen's form, thrusters), once: the compiled kernels' key.
+        self._kind = (has_fossen_form(self._packed), has_thrusters(self._packed))
+        self._thrusters = self._kind[1]
 
     def __call__(self, t, state, inputs: StepInputs, out=None):
         """Write ``dx/dt`` for every scenario into ``out`` and return it.
@@ -83,7 +88,12 @@ class ClosedLoop(Backend):
 
     def restrict(self, columns) -> ClosedLoop:
         """The vector field of the scenarios ``columns`` only."""
-        return ClosedLoop(self.params.subset(columns))
+        return ClosedLoop(self.params.subset(columns), self._packed_columns(columns))
+
+    def _packed_columns(self, columns) -> np.ndarray:
+        """The packed parameters of the scenarios ``columns`` (all for None), C-contiguous."""
+        return self._packed if columns is None else np.ascontiguousarray(
+            self._packed[:, columns])
 
     def saturation_margin(self, state, columns=None):
         """``|tau_f| - limit`` [N, N, N m], shape (3, n): its zero crossings are the kinks of the
@@ -91,8 +101,8 @@ class ClosedLoop(Backend):
         where the mixing starts or stops scaling (:func:`~bluerov_cli.dynamics.saturation_margins`
         of the state's columns ``columns`` of the batch, None for all)."""
         if self._thrusters:
-            packed = self._packed if columns is None else self._packed[:, columns]
-            return np.array(saturation_margins(*state[TAU_F], packed, True))
+            return np.array(saturation_margins(*state[TAU_F], self._packed_columns(columns),
+                                               True))
         limits = self.params.thrust_limits
         if columns is not None:
             limits = limits[:, columns]
@@ -119,8 +129,9 @@ class CompiledClosedLoop(ClosedLoop):
 
     takes_runs = True
 
-    def __init__(self, params: BatchParameters, kernels: ModuleType):
-        super().__init__(params)
+    def __init__(self, params: BatchParameters, kernels: ModuleType,
+                 packed: np.ndarray | None = None):
+        super().__init__(params, packed)
         self._kernels = kernels
         self._limits = np.ascontiguousarray(params.thrust_limits, dtype=float)
         self._apart = None  # the (state, work) pair of runs last checked apart
@@ -129,7 +140,7 @@ class CompiledClosedLoop(ClosedLoop):
         if out is None:
             out = np.empty_like(state)
         _check_apart(state, out)
-        self._kernels.batch_field(state, inputs.packed, self._packed, out)
+        self._kernels.batch_field(state, inputs.packed, self._packed, out, self._kind)
         return out
 
     def step(self, t, x, u, h, out, stages: Stages | None = None):
@@ -138,7 +149,17 @@ class CompiledClosedLoop(ClosedLoop):
         if not np.isscalar(h):
             return super().step(t, x, u, h, out, stages)
         _check_apart(x, out)
-        self._kernels.rk4_step(x, u.packed, self._packed, float(h), out)
+        self._kernels.rk4_step(x, u.packed, self._packed, float(h), out, self._kind)
+        return out
+
+    def saturation_margin(self, state, columns=None):
+        """As :meth:`ClosedLoop.saturation_margin`, by a compiled loop for a batch with
+        thrusters (the same source, the same numbers)."""
+        if not self._thrusters:
+            return super().saturation_margin(state, columns)
+        out = np.empty((TAU_F.stop - TAU_F.start, state.shape[1]))
+        self._kernels.batch_margins(np.ascontiguousarray(state),
+                                    self._packed_columns(columns), out)
         return out
 
     def runs(self, x, input_steps, h, side, work) -> int:
@@ -152,10 +173,11 @@ class CompiledClosedLoop(ClosedLoop):
         if not check:
             side = np.zeros((TAU_F.stop - TAU_F.start, x.shape[1]), dtype=bool)
         return int(self._kernels.rk4_steps(x, input_steps, self._packed, float(h), side, check,
-                                           self._limits, work))
+                                           self._limits, work, self._kind))
 
     def restrict(self, columns) -> CompiledClosedLoop:
-        return CompiledClosedLoop(self.params.subset(columns), self._kernels)
+        return CompiledClosedLoop(self.params.subset(columns), self._kernels,
+                                  self._packed_columns(columns))
 
 
 def _check_apart(*arrays):

@@ -267,3 +267,18 @@ def test_applied_thrust_is_the_clip_or_the_mixing():
                                                                               limits))
     assert_allclose(dynamics.applied_thrust(HEAVY, tau), HEAVY.thrusters.mix(tau).achieved,
                     rtol=1e-12, atol=1e-12)
+
+
+def test_compiled_switching_functions_equal_numpys(strong_current_scenarios):
+    """The compiled loop of ``saturation_margins`` (the integrator's kink search on the numba
+    engine) gives NumPy's numbers bit for bit, for all columns and for a subset."""
+    pytest.importorskip("numba")
+    params = batch_parameters(strong_current_scenarios * 30)
+    rng = np.random.default_rng(11)
+    state = rng.normal(size=(15, params.n_scenarios)) * 100.0
+    by_numpy = engines.closed_loop(params, "numpy").saturation_margin
+    by_numba = engines.closed_loop(params, "numba").saturation_margin
+    np.testing.assert_array_equal(by_numba(state), by_numpy(state))
+    columns = np.array([1, 3, 7, 60])
+    np.testing.assert_array_equal(by_numba(state[:, columns], columns),
+                                  by_numpy(state[:, columns], columns))

@@ -43,10 +43,10 @@ BASE = ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml"
 
 
 def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: bool = True,
-                                vehicle=None) -> float:
+                                vehicle=None, speed_mps=None) -> float:
     """Engine cost with noise (lv1) and the Gauss-Markov current (cv 0.1) on, steady state;
     with ``noise`` false, the noise off and the current constant (no random draws); the base
-    case's vehicle unless ``vehicle`` is given.
+    case's vehicle and mean current speed unless ``vehicle`` or ``speed_mps`` is given.
 
     A first run of the same batch for a few seconds (the saturated start-up included) loads the
     compiled kernels that batch needs, numba's once-per-process cost, before the timed run.
@@ -57,6 +57,8 @@ def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: 
         template = still(template)
     if vehicle is not None:
         template = replace(template, vehicle=vehicle)
+    if speed_mps is not None:
+        template = replace(template, current=replace(template.current, speed_mps=speed_mps))
     scenarios = [replace(template, duration_s=simulated_s, index=k, sample=k)
                  for k in range(n_scenarios)]
     simulate([replace(sc, duration_s=min(simulated_s, 2.0)) for sc in scenarios], signals=())
@@ -74,28 +76,38 @@ def still(scenario):
                                         correlation_time_s=current.correlation_time_s))
 
 
+HELD_SPEED_MPS = 0.5
+"""A mean current the BlueROV2 Heavy holds in the base case's direction [m/s]; at the base
+case's 1 m/s its thrusters stay at their limits and the noise moves them across the mixing's
+kink on many steps, which the integrator splits."""
+
+
 def vehicle_rows(n_scenarios: int, simulated_s: float, repeats: int = 3) -> list[dict]:
     """The engine on the paper's model and on the BlueROV2 Heavy (Fossen's form with Coriolis
-    terms, its four thrusters mixed in the loop), the base case otherwise, measured in turn
-    ``repeats`` times in the same run (the fastest of each kept: the machine is shared), and
-    their ratio."""
+    terms, its four thrusters mixed in the loop), the base case otherwise, at the base case's
+    current and at :data:`HELD_SPEED_MPS`, each pair measured in turn ``repeats`` times in the
+    same run (the fastest of each kept: the machine is shared), and their ratio."""
     heavy = load_vehicle(ROOT / "configs" / "vehicles" / "bluerov2-heavy.toml")
-    times = {"paper": [], "heavy": []}
-    for _ in range(repeats):
-        times["paper"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s))
-        times["heavy"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s,
-                                                          vehicle=heavy))
-    paper, allocated = min(times["paper"]), min(times["heavy"])
-    case = f"{n_scenarios} scenarios"
-    print(f"engine {n_scenarios} scenarios, paper's model: {paper:.0f} ns per scenario-step; "
-          f"BlueROV2 Heavy with allocation: {allocated:.0f} ns ({allocated / paper:.2f} x)",
-          flush=True)
-    return [{"benchmark": "engine, paper's model", "case": case, "value": paper,
-             "unit": "ns/scenario-step"},
-            {"benchmark": "engine, Heavy with allocation", "case": case, "value": allocated,
-             "unit": "ns/scenario-step"},
-            {"benchmark": "engine, Heavy with allocation", "case": case,
-             "value": allocated / paper, "unit": "x the paper's model"}]
+    rows = []
+    for speed, label in ((None, "base case's current"), (HELD_SPEED_MPS,
+                                                         f"{HELD_SPEED_MPS:g} m/s, held")):
+        times = {"paper": [], "heavy": []}
+        for _ in range(repeats):
+            times["paper"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s,
+                                                              speed_mps=speed))
+            times["heavy"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s,
+                                                              vehicle=heavy, speed_mps=speed))
+        paper, allocated = min(times["paper"]), min(times["heavy"])
+        case = f"{n_scenarios} scenarios, {label}"
+        print(f"engine {case}: paper's model {paper:.0f} ns per scenario-step, BlueROV2 Heavy "
+              f"with allocation {allocated:.0f} ns ({allocated / paper:.2f} x)", flush=True)
+        rows += [{"benchmark": "engine, paper's model", "case": case, "value": paper,
+                  "unit": "ns/scenario-step"},
+                 {"benchmark": "engine, Heavy with allocation", "case": case,
+                  "value": allocated, "unit": "ns/scenario-step"},
+                 {"benchmark": "engine, Heavy with allocation", "case": case,
+                  "value": allocated / paper, "unit": "x the paper's model"}]
+    return rows
 
 
 def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
