@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bluerov_cli.config import load_case
+from bluerov_cli.config import load_case, load_vehicle
 from bluerov_cli.environment import CurrentModel
 from bluerov_cli.simulate import simulate
 
@@ -42,10 +42,11 @@ ROOT = Path(__file__).resolve().parents[2]
 BASE = ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml"
 
 
-def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: bool = True
-                                ) -> float:
+def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: bool = True,
+                                vehicle=None, speed_mps=None) -> float:
     """Engine cost with noise (lv1) and the Gauss-Markov current (cv 0.1) on, steady state;
-    with ``noise`` false, the noise off and the current constant (no random draws).
+    with ``noise`` false, the noise off and the current constant (no random draws); the base
+    case's vehicle and mean current speed unless ``vehicle`` or ``speed_mps`` is given.
 
     A first run of the same batch for a few seconds (the saturated start-up included) loads the
     compiled kernels that batch needs, numba's once-per-process cost, before the timed run.
@@ -54,6 +55,10 @@ def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: 
     template = case.scenarios()[0]
     if not noise:
         template = still(template)
+    if vehicle is not None:
+        template = replace(template, vehicle=vehicle)
+    if speed_mps is not None:
+        template = replace(template, current=replace(template.current, speed_mps=speed_mps))
     scenarios = [replace(template, duration_s=simulated_s, index=k, sample=k)
                  for k in range(n_scenarios)]
     simulate([replace(sc, duration_s=min(simulated_s, 2.0)) for sc in scenarios], signals=())
@@ -83,6 +88,40 @@ def still(scenario):
     return replace(scenario, noise_sigma=(0.0, 0.0, 0.0),
                    current=CurrentModel(current.speed_mps, current.heading_deg, cv=0.0,
                                         correlation_time_s=current.correlation_time_s))
+
+
+HELD_SPEED_MPS = 0.5
+"""A mean current the BlueROV2 Heavy holds in the base case's direction [m/s]; at the base
+case's 1 m/s its thrusters stay at their limits and the noise moves them across the mixing's
+kink on many steps, which the integrator splits."""
+
+
+def vehicle_rows(n_scenarios: int, simulated_s: float, repeats: int = 3) -> list[dict]:
+    """The engine on the paper's model and on the BlueROV2 Heavy (Fossen's form with Coriolis
+    terms, its four thrusters mixed in the loop), the base case otherwise, at the base case's
+    current and at :data:`HELD_SPEED_MPS`, each pair measured in turn ``repeats`` times in the
+    same run (the fastest of each kept: the machine is shared), and their ratio."""
+    heavy = load_vehicle(ROOT / "configs" / "vehicles" / "bluerov2-heavy.toml")
+    rows = []
+    for speed, label in ((None, "base case's current"), (HELD_SPEED_MPS,
+                                                         f"{HELD_SPEED_MPS:g} m/s, held")):
+        times = {"paper": [], "heavy": []}
+        for _ in range(repeats):
+            times["paper"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s,
+                                                              speed_mps=speed))
+            times["heavy"].append(engine_ns_per_scenario_step(n_scenarios, simulated_s,
+                                                              vehicle=heavy, speed_mps=speed))
+        paper, allocated = min(times["paper"]), min(times["heavy"])
+        case = f"{n_scenarios} scenarios, {label}"
+        print(f"engine {case}: paper's model {paper:.0f} ns per scenario-step, BlueROV2 Heavy "
+              f"with allocation {allocated:.0f} ns ({allocated / paper:.2f} x)", flush=True)
+        rows += [{"benchmark": "engine, paper's model", "case": case, "value": paper,
+                  "unit": "ns/scenario-step"},
+                 {"benchmark": "engine, Heavy with allocation", "case": case,
+                  "value": allocated, "unit": "ns/scenario-step"},
+                 {"benchmark": "engine, Heavy with allocation", "case": case,
+                  "value": allocated / paper, "unit": "x the paper's model"}]
+    return rows
 
 
 def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
@@ -274,6 +313,7 @@ def main(argv=None):
         print(f"engine {n:>5} scenarios: {ns:10.0f} ns per scenario-step", flush=True)
 
     rows += c_reference_rows(1024, 60.0 * scale)
+    rows += vehicle_rows(1024, 60.0 * scale)
 
     # The alternatives are slow on the noisy case: 60 s of it (20 s for the slowest), and
     # 600 s of the noise-free one.
