@@ -22,6 +22,7 @@ import shutil
 from dataclasses import replace
 
 import numpy as np
+import pandas as pd
 import pytest
 from conftest import ROOT
 from typer.testing import CliRunner
@@ -39,6 +40,7 @@ from bluerov_cli.studies.capability import (
     warn_sweep_beyond_capability,
 )
 from bluerov_cli.studies.common import run_gains
+from bluerov_cli.studies.load import load_results
 
 VEHICLES = ROOT / "configs" / "vehicles"
 DIRECTIONS = np.arange(0.0, 360.0, 7.5)
@@ -168,6 +170,11 @@ def test_capability_command(tmp_path):
     loaded.save(tmp_path / "again")
     for name in ("capability.csv", "dynamic.csv"):
         assert (tmp_path / "again" / name).read_bytes() == (out / name).read_bytes()
+    # The studies' loader reads it back by its manifest's command.
+    again = load_results(out)
+    assert isinstance(again, CapabilityResult)
+    pd.testing.assert_frame_equal(again.polar, loaded.polar)
+    pd.testing.assert_frame_equal(again.grid, loaded.grid)
 
 
 def test_capability_refuses_a_step_that_does_not_divide_a_turn():
