@@ -877,3 +877,137 @@ def test_verdicts_of_computed_numbers_and_of_similarity():
     assert larger_than(shifted, 1.0, 0.5) == "smaller"
     assert larger_than(shifted, 1.0, 0.3) == "not resolved"
     assert larger_than(independent_comparison([1.0] * 3, [1.0] * 3), 1.0, 0.0) == "same"
+
+
+# --- transfer: the base case on the paper's model and on the BlueROV2 Heavy ------------------
+
+SMALL_TRANSFER = """
+name = "small-transfer"
+cases = ["cases/transfer/*.toml"]
+samples = 4
+seed = 3
+timeseries = "none"
+duration_s = 8.0
+
+[objectives.balanced]
+gains = "gains/balanced.toml"
+
+[objectives.rapid]
+gains = "gains/rapid.toml"
+"""
+TRANSFER_CASES = {"paper-1-30-0.1-fx-lv1": "BlueROV2 (paper Table 2)",
+                  "paper-0.5-30-0.1-fx-lv1": "BlueROV2 (paper Table 2)",
+                  "heavy-1-30-0.1-tn-lv1": "BlueROV2 Heavy (von Benzon et al. 2022)",
+                  "heavy-0.5-30-0.1-tn-lv1": "BlueROV2 Heavy (von Benzon et al. 2022)"}
+
+
+@pytest.fixture(scope="module")
+def transfer_dirs(configs, tmp_path_factory):
+    """A short transfer sweep and the capability folders of both vehicles' base cases."""
+    path = configs / "small-transfer.toml"
+    path.write_text(SMALL_TRANSFER)
+    runs = tmp_path_factory.mktemp("transfer")
+    result = invoke("sweep", path, "--out", runs / "transfer", "--quiet")
+    assert result.exit_code in (0, 1), result.output
+    folders = [runs / "transfer"]
+    for case in ("paper-1-30-0.1-fx-lv1", "heavy-1-30-0.1-tn-lv1"):
+        out = runs / f"capability-{case}"
+        result = invoke("capability", configs / "cases" / "transfer" / f"{case}.toml",
+                        "--speeds", 2, "--samples", 2, "--duration", 10, "--out", out, "--quiet")
+        assert result.exit_code == 0, result.output
+        folders.append(out)
+    return folders
+
+
+def test_transfer_sweep_maps_cases_to_vehicles(transfer_dirs):
+    from bluerov_cli.report.inputs import SweepData
+    from bluerov_cli.report.transfer import case_vehicles, is_transfer
+
+    sweep = SweepData.read(report.read_inputs(transfer_dirs[:1])[0])
+    assert case_vehicles(sweep.source.manifest) == TRANSFER_CASES
+    assert is_transfer(sweep)
+
+
+def _paired_verdict(a, b) -> str:
+    """The paired t interval's verdict of ``a - b`` (lower is better), from scipy."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if np.array_equal(a, b, equal_nan=True):
+        return "same"
+    finite = np.isfinite(a) & np.isfinite(b)
+    d = a[finite] - b[finite]
+    if d.size < 2:
+        return "not resolved"
+    if np.all(d == d[0]):
+        low = high = d[0]
+    else:
+        low, high = stats.t.interval(0.95, d.size - 1, loc=d.mean(), scale=stats.sem(d))
+    return "worse" if low > 0 else "better" if high < 0 else "not resolved"
+
+
+def _sample_values(metrics, objective, case, axis, metric) -> np.ndarray:
+    rows = metrics[(metrics["case"] == case) & (metrics["axis"] == axis)
+                   & (metrics["objective"] == objective)]
+    return rows.sort_values("sample")[metric].to_numpy(float)
+
+
+def test_transfer_section_verdicts_are_computed(transfer_dirs, configs):
+    from bluerov_cli import capability, config
+
+    built = report.build_report(report.read_inputs(transfer_dirs), configs=configs)
+    title = "Transfer: the base case on a measured vehicle"
+    assert title in built.sections
+    section = built.markdown.split(f"## {title}")[1].split("\n## ")[0]
+    metrics = pd.read_csv(transfer_dirs[0] / "metrics.csv")
+    # Rapid against balanced, each case: the majority rule over the paired comparisons of
+    # every axis and time-domain metric, recomputed here from metrics.csv with scipy.
+    verdicts = {}
+    for case in TRANSFER_CASES:
+        counts = {"better": 0, "worse": 0}
+        for axis in ("surge", "sway", "yaw"):
+            for metric in ("iae", "rms_error_last_100s", "settling_time_s", "overshoot_pct"):
+                a, b = (_sample_values(metrics, objective, case, axis, metric)
+                        for objective in ("rapid", "balanced"))
+                b = np.where(np.isclose(a, b, rtol=1e-9, atol=0.0), a, b)
+                verdict = _paired_verdict(a, b)
+                counts[verdict] = counts.get(verdict, 0) + 1
+        pro, contra = counts["worse"], counts["better"]
+        verdicts[case] = ("not resolved" if pro + contra == 0 else "agrees" if pro > 2 * contra
+                          else "disagrees" if contra > 2 * pro else "partly agrees")
+        row = next(line for line in section.splitlines() if f"| `{case}` |" in line
+                   and line.endswith(f"| {verdicts[case]} |"))
+        assert f"| {counts['better']} | {counts['worse']} |" in row
+    findings = [f for f in built.findings if f.topic == "Transfer" and f.kind == "claim"]
+    assert len(findings) == 2
+    for finding, speed, reference in zip(sorted(findings, key=lambda f: f.claim),
+                                         ("0.5 m/s", "1 m/s"),
+                                         ("paper-0.5-30-0.1-fx-lv1", "paper-1-30-0.1-fx-lv1")):
+        case = f"heavy-{speed.split()[0]}-30-0.1-tn-lv1"
+        assert finding.verdict == verdicts[case]
+        assert speed in finding.claim
+        transfers = verdicts[case] == verdicts[reference]
+        assert ("the conclusion transfers" in finding.text) == transfers
+        assert ("does not transfer" in finding.text) == (not transfers)
+    # The Heavy cannot hold the base case's 1 m/s toward 20 deg off its heading: its static
+    # capability there, from the closed form of the per-axis clip.
+    heavy = config.load_vehicle(ROOT / "configs" / "vehicles" / "bluerov2-heavy.toml")
+    held = capability.static_speed(heavy, 20.0, capability.force_limits(heavy, "clip"))
+    assert held < 1.0
+    (verification,) = [f for f in built.findings if f.claim.startswith("the base case's mean")]
+    assert f"cannot hold 1 m/s toward 20 ° off its heading (static capability {held:.3g} m/s)" \
+        in verification.text
+    assert "also made at 0.5 m/s" in verification.text
+    assert "BlueROV2 (paper Table 2) cannot hold" not in verification.text
+    assert "figures/transfer-capability.png" in section
+
+
+def test_transfer_section_reproduces_and_names_its_producer(transfer_dirs, sweep_dir, tmp_path,
+                                                            configs):
+    folders = [sweep_dir, *transfer_dirs]
+    first = report.write_report(folders, tmp_path / "a", configs=configs)
+    report.write_report(folders, tmp_path / "b", configs=configs)
+    for name in ("REPORT.md", "figures/transfer-capability.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    # The transfer sweep is not the case study: the paper's sections read the other sweep.
+    assert f"`{sweep_dir.name}`" in first.markdown.split("## Transfer")[0]
+    alone = report.build_report(report.read_inputs([sweep_dir]), configs=configs)
+    assert "configs/sweeps/transfer.toml" in alone.markdown.split("## Transfer")[1]

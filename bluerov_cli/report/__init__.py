@@ -61,6 +61,7 @@ from bluerov_cli.report.sensitivity import _same_direction as _same_direction
 from bluerov_cli.report.sensitivity import _sensitivity, best_reading
 from bluerov_cli.report.sensitivity import _symbol_class as _symbol_class
 from bluerov_cli.report.tables import _table2, _table3, _tables45
+from bluerov_cli.report.transfer import Capability, _transfer, capability_vehicle, is_transfer
 from bluerov_cli.report.verification import _verification
 from bluerov_cli.results import (
     atomic_write_text,
@@ -68,6 +69,7 @@ from bluerov_cli.results import (
     package_versions,
     staged_folder,
 )
+from bluerov_cli.studies.load import load_results
 
 __all__ = ["Finding", "Report", "ResultsInput", "build_report", "load_reference", "read_inputs",
            "write_report"]
@@ -106,13 +108,16 @@ def build_report(inputs, *, configs=None, reference=None) -> Report:
     if not (configs / "cases").is_dir():
         raise ConfigError(configs, None, "not a configuration folder (no cases/)")
     sweeps = [SweepData.read(i) for i in inputs if i.command == "sweep"]
+    transfers = [s for s in sweeps if is_transfer(s)]
+    sweeps = [s for s in sweeps if not is_transfer(s)]
     sensitivities = [i for i in inputs if i.command == "sensitivity"]
     readings = SensitivityData.read_all(sensitivities[0]) if sensitivities else []
     ctx = Context(configs=configs, reference=load_reference(reference),
                   sweep=sweeps[0] if sweeps else None, more_sweeps=sweeps[1:],
                   sensitivity=best_reading(readings) if readings else None,
                   others=[i for i in inputs if i.command in ("tune", "run")],
-                  readings=readings)
+                  readings=readings, transfer=transfers[0] if transfers else None,
+                  capabilities=[_capability(i) for i in inputs if i.command == "capability"])
     doc = Document()
     _header(doc, ctx, inputs)
     _table2(doc, ctx)
@@ -124,6 +129,7 @@ def build_report(inputs, *, configs=None, reference=None) -> Report:
     _series_figures(doc, ctx)
     _retune_figures(doc, ctx)
     _verification(doc, ctx)
+    _transfer(doc, ctx)
     _others(doc, ctx)
     _findings(doc)
     markdown = doc.markdown().replace("@@SUMMARY@@", _summary(doc), 1)
@@ -142,6 +148,13 @@ def build_report(inputs, *, configs=None, reference=None) -> Report:
     }
     return Report(markdown, tuple(doc.figures), tuple(doc.findings), tuple(doc.sections),
                   manifest)
+
+
+def _capability(item: ResultsInput) -> Capability:
+    """A capability folder's polar and bound (:func:`~bluerov_cli.studies.load_results`)."""
+    result = load_results(item.path)
+    return Capability(item.name, capability_vehicle(result.manifest), result.polar,
+                      float(result.manifest["capability"]["max_error_m"]))
 
 
 def write_report(paths, out, *, force: bool = False, configs=None, reference=None) -> Report:

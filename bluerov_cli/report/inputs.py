@@ -32,7 +32,7 @@ DEFAULT_REFERENCE = REFERENCE
 DEFAULT_BASE_CASE = "1-30-0.1-fx-lv1"
 
 REQUIRED_FILES = {"sweep": "metrics.csv", "sensitivity": "sensitivity.csv",
-                  "tune": "evaluation.csv", "run": "metrics.csv"}
+                  "tune": "evaluation.csv", "run": "metrics.csv", "capability": "capability.csv"}
 """The commands whose results folders the report reads, and the file each must hold (a
 sensitivity folder of several plant readings holds ``sensitivity-READING.csv`` for each,
 :func:`required_files`)."""
@@ -49,6 +49,9 @@ PRODUCERS = {
     "sweep": "bluerov sweep configs/sweeps/paper.toml --out results/paper-study",
     "sensitivity": "bluerov sensitivity configs/cases/1-30-0.1-fx-lv1.toml --axis all "
                    "--time-domain --linearisation all --out results/paper-sensitivity",
+    "transfer": "bluerov sweep configs/sweeps/transfer.toml --out results/paper-transfer",
+    "capability": "bluerov capability configs/cases/transfer/heavy-1-30-0.1-tn-lv1.toml "
+                  "--out results/paper-capability-heavy",
 }
 """The commands that produce the folders the paper's sections need (quoted when missing)."""
 
@@ -370,6 +373,10 @@ class Context:
     sensitivity: SensitivityData | None
     others: list
     readings: list = field(default_factory=list)
+    transfer: SweepData | None = None
+    """The sweep of the base case on more than one vehicle (the transfer section)."""
+    capabilities: list = field(default_factory=list)
+    """The capability polars (:class:`~bluerov_cli.report.transfer.Capability`)."""
     cache: dict = field(default_factory=dict)
 
     @property

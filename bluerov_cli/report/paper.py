@@ -45,6 +45,9 @@ PAPER = {
     "conclusion": "The results show that tuning a model solely using step responses from a "
                   "linearized model might not produce optimal results. Further it is important "
                   "to verify the system responses in time domain after tuning.",
+    "conclusion_robust": "However, it is also shown that the base case controller gains are "
+                         "sufficiently robust and lead to good performances for the other "
+                         "simulation cases.",
 }
 """The paper's statements the report quotes, by key."""
 
@@ -62,6 +65,7 @@ PAPER_NUMBERS = {
 """Numbers the paper states in its text (not in ``paper_values.toml``), with their quote."""
 
 PAPER_ITEMS = {"table6": "Table 6", "figure13": "Figure 13", "figures9_13": "Figures 9-13",
-               "equation8": "eq. (8)", "no_trend": "0"}
+               "equation8": "eq. (8)", "no_trend": "0",
+               "retuning": "Section 5"}
 """Names of the paper's tables, figures and equations (and Table 6's "no clear trend" symbol)
 the templates use (``items`` in every template)."""
