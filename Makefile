@@ -38,7 +38,8 @@ warm:
 run: $(STAMP)
 	$(BIN)/bluerov sweep configs/sweeps/paper.toml --out results/paper-study --force
 
-## paper: the reproduction report results/paper/REPORT.md (case study, sensitivity study, report)
+## paper: the reproduction report results/paper/REPORT.md (case study, sensitivity study, transfer
+## to the BlueROV2 Heavy with DP capability polars, report)
 # One sweep runs the paper's Tables 4-5 gains and ours (configs/sweeps/paper.toml: objectives
 # paper-balanced, paper-rapid, balanced, rapid), so Figures 8 and 14-21 show both.
 # The sweep exits with 1 when a scenario diverges; its results are written all the same and the
@@ -46,13 +47,26 @@ run: $(STAMP)
 # The sensitivity study runs on every plant reading (operating point, still water, the snapshot at
 # 450 s); the report compares each with the paper and heads Figures 9-13 and Table 6 with the one
 # that agrees best.
+# The transfer section: the base case on the paper's model and on the BlueROV2 Heavy at 1 and
+# 0.5 m/s (configs/sweeps/transfer.toml, 256 scenarios of 600 s; on the Heavy the gains are
+# re-tuned to the base case's bandwidth and phase margin), and the DP capability polar of each
+# vehicle with its base-case gains: every 30 deg, 10 speeds, 4 samples (480 scenarios each) of
+# the base case's 600 s, the record the sweeps judge station keeping on (its last 100 s).
+TRANSFER_CAPABILITY := paper-1-30-0.1-fx-lv1 heavy-1-30-0.1-tn-lv1
+TRANSFER_POLAR := --direction-step 30 --speeds 10 --samples 4 --duration 600
 paper: $(STAMP)
 	$(BIN)/bluerov sweep configs/sweeps/paper.toml --out results/paper-study --force \
 		|| test $$? -eq 1
 	$(BIN)/bluerov sensitivity configs/cases/1-30-0.1-fx-lv1.toml --axis all --time-domain \
 		--linearisation all --out results/paper-sensitivity --force
-	$(BIN)/bluerov report results/paper-study results/paper-sensitivity --out results/paper \
-		--force
+	$(BIN)/bluerov sweep configs/sweeps/transfer.toml --out results/paper-transfer --force \
+		|| test $$? -eq 1
+	for case in $(TRANSFER_CAPABILITY); do \
+		$(BIN)/bluerov capability configs/cases/transfer/$$case.toml $(TRANSFER_POLAR) \
+			--out results/paper-capability-$$case --force --quiet || exit $$?; \
+	done
+	$(BIN)/bluerov report results/paper-study results/paper-sensitivity results/paper-transfer \
+		$(TRANSFER_CAPABILITY:%=results/paper-capability-%) --out results/paper --force
 
 ## test: the whole test suite
 test: $(STAMP)
