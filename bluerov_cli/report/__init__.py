@@ -153,7 +153,7 @@ def build_report(inputs, *, configs=None, reference=None) -> Report:
 def _capability(item: ResultsInput) -> Capability:
     """A capability folder's polar and bound (:func:`~bluerov_cli.studies.load_results`)."""
     result = load_results(item.path)
-    return Capability(item.name, capability_vehicle(result.manifest), result.polar,
+    return Capability(item.name, capability_vehicle(result.manifest), result.name, result.polar,
                       float(result.manifest["capability"]["max_error_m"]))
 
 

@@ -90,6 +90,8 @@ class Capability:
 
     folder: str
     vehicle: str
+    case: str
+    """The case whose gains, noise and current variation the dynamic curve ran with."""
     polar: object
     max_error_m: float
 
@@ -176,7 +178,8 @@ def _capabilities(doc, cases, capabilities) -> None:
                          say_transfer("holds", held=case.speed_mps <= dynamic)
                          if math.isfinite(dynamic) else "n/a"])
     doc.add(say_transfer("capability_intro", bound=_q(_first(capabilities).max_error_m, "m"),
-                         radius=BY_COLUMN[RADIUS].label))
+                         radius=BY_COLUMN[RADIUS].label,
+                         polars=[f"{v}: `{c.case}`" for v, c in capabilities.items()]))
     doc.table(["vehicle", "case", "current", "toward (off heading)", "static", "dynamic",
                "held statically", "held dynamically"], rows)
     ranges = [say_transfer("capability_range", vehicle=v, static_low=_f(c.polar[
