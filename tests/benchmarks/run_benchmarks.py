@@ -235,6 +235,25 @@ def timed(command) -> tuple[float, float]:
     return wall, peak
 
 
+CAPABILITY_GRID = {"direction_step": 10.0, "speeds": 20, "samples": 8, "duration": 120.0}
+"""The polar ``bluerov capability`` is timed on: 36 directions x 20 speeds x 8 samples x 120 s."""
+
+
+def capability_rows(folder: Path, vehicle: Path) -> list[dict]:
+    """Wall time and peak memory of ``bluerov capability`` of ``vehicle`` on
+    :data:`CAPABILITY_GRID` (the static curves, then the dynamic batch of
+    36 x 20 x 8 = 5760 scenarios)."""
+    options = [f"--{key.replace('_', '-')}={value:g}" for key, value in CAPABILITY_GRID.items()]
+    wall, peak = timed([sys.executable, "-m", "bluerov_cli", "capability", str(vehicle),
+                        *options, "--out", str(folder / f"capability-{vehicle.stem}"),
+                        "--quiet"])
+    n = round(360.0 / CAPABILITY_GRID["direction_step"])
+    case = (f"{vehicle.stem}: {n} directions x {CAPABILITY_GRID['speeds']} speeds x "
+            f"{CAPABILITY_GRID['samples']} samples x {CAPABILITY_GRID['duration']:g} s")
+    print(f"bluerov capability {case}: {wall:.2f} s (peak {peak:.0f} MB)", flush=True)
+    return [{"benchmark": "bluerov capability", "case": case, "value": wall, "unit": "s"}]
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="shorter horizons")
@@ -287,6 +306,9 @@ def main(argv=None):
                      "case": "paper: 9 cases x 4 objectives x 32 samples, 600 s",
                      "value": wall, "unit": "s"})
         print(f"bluerov sweep configs/sweeps/paper.toml: {wall:.2f} s", flush=True)
+
+        for vehicle in ("bluerov2-paper.toml", "bluerov2-heavy.toml"):
+            rows += capability_rows(tmp, ROOT / "configs" / "vehicles" / vehicle)
 
         n, seconds = (2000, 60.0) if args.quick else (10000, 60.0)
         sweep_file = throughput_sweep(tmp, n, seconds)
