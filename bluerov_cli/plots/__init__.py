@@ -1078,6 +1078,19 @@ def plot_capability(polar, *, ax=None, title=None):
     return fig
 
 
+def plot_capability_polars(polars: dict):
+    """Capability polars side by side on one radial scale: ``{title: polar}``, each a table of
+    :func:`plot_capability`."""
+    fig, axes = plt.subplots(1, len(polars), figsize=(6.0 * len(polars), 6.4),
+                             subplot_kw={"projection": "polar"}, squeeze=False)
+    top = max(float(np.nanmax(polar.iloc[:, 1:].to_numpy(dtype=float)))
+              for polar in polars.values())
+    for ax, (title, polar) in zip(axes[0], polars.items()):
+        plot_capability(polar, ax=ax, title=title)
+        ax.set_rlim(0, 1.05 * top)
+    return fig
+
+
 def write_capability_plot(folder, polar, *, title, figure_format="png") -> list:
     """``capability.FORMAT`` of ``bluerov capability`` into ``folder``; returns the path
     written."""

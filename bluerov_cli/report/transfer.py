@@ -20,8 +20,8 @@ import os
 from dataclasses import dataclass
 from functools import partial
 
-import matplotlib.pyplot as plt
 import numpy as np
+import pandas as pd
 
 from bluerov_cli import AXES, plots
 from bluerov_cli.metric_registry import BY_COLUMN
@@ -92,7 +92,7 @@ class Capability:
     vehicle: str
     case: str
     """The case whose gains, noise and current variation the dynamic curve ran with."""
-    polar: object
+    polar: pd.DataFrame
     max_error_m: float
 
     def at(self, column: str, direction_deg: float) -> float:
@@ -189,7 +189,8 @@ def _capabilities(doc, cases, capabilities) -> None:
     doc.figure("transfer-capability.png", say_transfer("capability_caption", vehicles=list(
         capabilities), bound=_q(_first(capabilities).max_error_m, "m"),
         radius=BY_COLUMN[RADIUS].label),
-        draw=lambda: _polars(capabilities))
+        draw=lambda: plots.plot_capability_polars(
+            {f"{vehicle} [m/s]": cap.polar for vehicle, cap in capabilities.items()}))
     unheld = [(c, capabilities[c.vehicle].at("static_clip_mps", c.direction_deg))
               for c in cases if c.vehicle in capabilities
               and c.speed_mps > capabilities[c.vehicle].at("static_clip_mps", c.direction_deg)]
@@ -219,18 +220,6 @@ def _dynamic_range(cap: Capability, column: str = "dynamic_mps") -> str:
     return f"{_f(values.min())}–{_f(values.max())} m/s"
 
 
-def _polars(capabilities: dict):
-    """The capability polars side by side, on one radial scale."""
-    fig, axes = plt.subplots(1, len(capabilities), figsize=(6.0 * len(capabilities), 6.4),
-                             subplot_kw={"projection": "polar"}, squeeze=False)
-    top = max(float(np.nanmax(c.polar.iloc[:, 1:].to_numpy(dtype=float)))
-              for c in capabilities.values())
-    for ax, (vehicle, cap) in zip(axes[0], capabilities.items()):
-        plots.plot_capability(cap.polar, ax=ax, title=f"{vehicle} [m/s]")
-        ax.set_rlim(0, 1.05 * top)
-    return fig
-
-
 def _station_keeping(doc, sweep, cases, capabilities) -> None:
     doc.sub("Station keeping")
     bound = _first(capabilities).max_error_m if capabilities else math.nan
@@ -239,7 +228,8 @@ def _station_keeping(doc, sweep, cases, capabilities) -> None:
         for objective in sweep.objectives:
             radius = sweep.samples(objective, case.name, "surge", RADIUS)
             cells = [case.vehicle, f"`{case.name}`", objective, _f(radius.median()),
-                     f"{int((radius <= bound).sum())}/{len(radius)}"]
+                     f"{int((radius <= bound).sum())}/{len(radius)}"
+                     if math.isfinite(bound) else "n/a"]
             cells += [_f(table.loc[(objective, case.name, axis), "rms_error_last_100s"])
                       for axis in AXES]
             cells.append(int(table.loc[(objective, case.name, AXES[0]), "diverged"]))
