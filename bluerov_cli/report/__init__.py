@@ -6,7 +6,8 @@ Figures 9-12 and 13 with Table 6 (sensitivity study), Figures 14-21 (the case st
 time-domain verification, and findings.
 
 Every number in the report is read from the results folders it is given (each recognised by the
-``command`` of its ``manifest.toml``: ``sweep``, ``sensitivity``, ``tune``, ``run``) and from the
+``command`` of its ``manifest.toml``: ``sweep``, ``sensitivity``, ``tune``, ``run``,
+``capability``) and from the
 configuration files, or computed from them here (linearisations, margins, comparisons). The
 paper's statements appear as quotes beside what our numbers show, and every finding is a typed
 record of a comparison computed in this package, worded by its section's template; the
@@ -28,7 +29,9 @@ Modules, each importing only those above it:
 - ``formatting``: numbers, settings and paired comparisons in words;
 - ``document``: the Markdown being assembled, its figures;
 - ``tables``, ``sensitivity``, ``case_steps``, ``case_series``, ``verification``: the sections,
-  in the paper's order; ``overview``: the header, other results, findings list and summary;
+  in the paper's order; ``transfer``: the base case on the paper's model and on a measured
+  vehicle, with their capability polars; ``overview``: the header, other results, findings list
+  and summary;
 - this module: building and writing the report.
 """
 
@@ -97,6 +100,8 @@ def build_report(inputs, *, configs=None, reference=None) -> Report:
         under "Other results" and consulted for the 45° finding. The first sensitivity folder
         gives Figures 9-13 and Table 6: of the plant reading that agrees best with the paper
         when it holds several (``--linearisation all``), each reading's agreement stated.
+        A sweep whose cases run on more than one vehicle is the transfer study (section
+        "Transfer", with the polars of the ``capability`` folders), not the case study.
     configs : path, optional
         Configuration folder (``vehicles/``, ``cases/``, ``gains/``, ``objectives/``); the
         repository's ``configs/`` by default.
