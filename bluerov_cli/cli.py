@@ -508,7 +508,7 @@ def sweep(
 @app.command()
 def report(
     results_dirs: Annotated[list[Path], typer.Argument(
-        help="Results folders: a sweep, a sensitivity study, tune or run folders.",
+        help="Results folders: a sweep, a sensitivity study, tune, run or capability folders.",
         show_default=False)],
     out_dir: Annotated[Path, typer.Option("--out", help="Report folder.")] = Path("results/paper"),
     configs: Annotated[Path | None, typer.Option(
