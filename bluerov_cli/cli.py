@@ -740,10 +740,10 @@ def capability(
 
     Example: **bluerov capability configs/vehicles/bluerov2-vectored.toml --max-error 1**
 
-    Static: the thrust that holds against the steady drag (per-axis clip; thrusters where the
-    vehicle file has them). Dynamic: every direction × speed × sample in one batch with the
-    case's controller, noise and current variation, on the thrusters' mixing (the per-axis clip
-    without [thrusters]). Writes capability.csv, dynamic.csv, plots/capability.png, manifest.toml.
+    Static: the thrust that holds against the steady drag (as simulated: the thrusters' mixing,
+    else the per-axis clip; also the clip and the thrusters' optimal allocation). Dynamic: every
+    direction × speed × sample in one batch with the case's controller, noise and current
+    variation, as simulated. Writes capability.csv, dynamic.csv, plots/, manifest.toml.
     """
     from bluerov_cli.studies.capability import CapabilityStudy
 

@@ -158,7 +158,7 @@ def test_capability_command(tmp_path):
     for name in ("capability.csv", "dynamic.csv", "manifest.toml", "plots/capability.png"):
         assert (out / name).is_file(), name
     loaded = CapabilityResult.load(out)
-    assert list(loaded.polar.columns) == ["direction_deg", "static_clip_mps",
+    assert list(loaded.polar.columns) == ["direction_deg", "static_applied_mps", "static_clip_mps",
                                           "static_thrusters_mps", "dynamic_mps"]
     assert list(loaded.polar["direction_deg"]) == [0, 90, 180, 270]
     assert len(loaded.grid) == 4 * 3 * 2

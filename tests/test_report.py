@@ -988,9 +988,9 @@ def test_transfer_section_verdicts_are_computed(transfer_dirs, configs):
         assert ("the conclusion transfers" in finding.text) == transfers
         assert ("does not transfer" in finding.text) == (not transfers)
     # The Heavy cannot hold the base case's 1 m/s toward 20 deg off its heading: its static
-    # capability there, from the closed form of the per-axis clip.
+    # capability there, of what the simulation applies (its thrusters' mixing).
     heavy = config.load_vehicle(ROOT / "configs" / "vehicles" / "bluerov2-heavy.toml")
-    held = capability.static_speed(heavy, 20.0, capability.force_limits(heavy, "clip"))
+    held = capability.static_speed(heavy, 20.0, capability.force_limits(heavy, "applied"))
     assert held < 1.0
     (verification,) = [f for f in built.findings if f.claim.startswith("the base case's mean")]
     assert f"cannot hold 1 m/s toward 20 ° off its heading (static capability {held:.3g} m/s)" \

@@ -1118,11 +1118,14 @@ def plot_capability(polar, *, ax=None, title=None):
     ax.set_theta_zero_location("N")
     ax.set_theta_direction(-1)
     closed = np.radians(np.append(polar["direction_deg"], polar["direction_deg"].iloc[0]))
-    curves = (("static_clip_mps", "static, per-axis clip", "C0", "-"),
-              ("static_thrusters_mps", "static, thrusters (optimal allocation)", "C2", "-"),
-              ("dynamic_mps", "dynamic (time domain, per-axis clip)", "C3", "--"))
+    mixing = "static_thrusters_mps" in polar and polar["static_thrusters_mps"].notna().any()
+    curves = (("static_clip_mps", "static, per-axis clip", "C0", ":" if mixing else "-"),
+              ("static_thrusters_mps", "static, thrusters (optimal allocation)", "C2", ":"),
+              ("static_applied_mps", "static, thrusters (ArduSub mixing, as simulated)", "C1",
+               "-") if mixing else (None, None, None, None),
+              ("dynamic_mps", "dynamic (time domain, as simulated)", "C3", "--"))
     for column, label, color, style in curves:
-        if column in polar and polar[column].notna().any():
+        if column is not None and column in polar and polar[column].notna().any():
             values = polar[column].to_numpy()
             ax.plot(closed, np.append(values, values[0]), style, color=color, label=label)
     ax.set_rlim(0, None)

@@ -170,7 +170,7 @@ def _capabilities(doc, cases, capabilities) -> None:
     rows = []
     for vehicle, cap in capabilities.items():
         for case in (c for c in cases if c.vehicle == vehicle):
-            static = cap.at("static_clip_mps", case.direction_deg)
+            static = cap.at("static_applied_mps", case.direction_deg)
             dynamic = cap.at("dynamic_mps", case.direction_deg)
             rows.append([vehicle, f"`{case.name}`", _q(case.speed_mps, "m/s"),
                          _q(case.direction_deg, "°"), _q(static, "m/s"), _q(dynamic, "m/s"),
@@ -183,7 +183,7 @@ def _capabilities(doc, cases, capabilities) -> None:
     doc.table(["vehicle", "case", "current", "toward (off heading)", "static", "dynamic",
                "held statically", "held dynamically"], rows)
     ranges = [say_transfer("capability_range", vehicle=v, static_low=_f(c.polar[
-        "static_clip_mps"].min()), static_high=_f(c.polar["static_clip_mps"].max()),
+        "static_applied_mps"].min()), static_high=_f(c.polar["static_applied_mps"].max()),
         dynamic=_dynamic_range(c)) for v, c in capabilities.items()]
     doc.add(say_transfer("capability_ranges", ranges=ranges))
     doc.figure("transfer-capability.png", say_transfer("capability_caption", vehicles=list(
@@ -191,12 +191,12 @@ def _capabilities(doc, cases, capabilities) -> None:
         radius=BY_COLUMN[RADIUS].label),
         draw=lambda: plots.plot_capability_polars(
             {f"{vehicle} [m/s]": cap.polar for vehicle, cap in capabilities.items()}))
-    unheld = [(c, capabilities[c.vehicle].at("static_clip_mps", c.direction_deg))
+    unheld = [(c, capabilities[c.vehicle].at("static_applied_mps", c.direction_deg))
               for c in cases if c.vehicle in capabilities
-              and c.speed_mps > capabilities[c.vehicle].at("static_clip_mps", c.direction_deg)]
+              and c.speed_mps > capabilities[c.vehicle].at("static_applied_mps", c.direction_deg)]
     held = [c.speed_mps for c in cases
             if c.vehicle in capabilities and all(
-                c.speed_mps <= cap.at("static_clip_mps", c.direction_deg)
+                c.speed_mps <= cap.at("static_applied_mps", c.direction_deg)
                 for cap in capabilities.values())]
     doc.find("Transfer", "verification",
              say_transfer("capability_finding", unheld=[
@@ -204,7 +204,7 @@ def _capabilities(doc, cases, capabilities) -> None:
                               direction=_q(c.direction_deg, "°"), static=_q(s, "m/s"))
                  for c, s in unheld], common=_q(max(held), "m/s") if held else ""),
              claim=say_transfer("capability_claim"),
-             ours=", ".join(f"{v}: {_dynamic_range(c, 'static_clip_mps')}"
+             ours=", ".join(f"{v}: {_dynamic_range(c, 'static_applied_mps')}"
                             for v, c in capabilities.items()),
              evidence=[f"{c.folder}/capability.csv" for c in capabilities.values()])
 
@@ -271,7 +271,7 @@ def _transfer_findings(doc, sweep, cases, verdicts, paper, capabilities) -> None
         reference = _counterpart(case, cases, paper)
         verdict, words = verdicts[case.name]
         cap = capabilities.get(case.vehicle)
-        static = cap.at("static_clip_mps", case.direction_deg) if cap else math.nan
+        static = cap.at("static_applied_mps", case.direction_deg) if cap else math.nan
         doc.find("Transfer", verdict, say_transfer(
             "rapid_finding", vehicle=case.vehicle, case=case.name, speed=_q(case.speed_mps, "m/s"),
             counts=words, paper=paper or "n/a", reference=reference.name if reference else "",

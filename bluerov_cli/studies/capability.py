@@ -146,9 +146,10 @@ class CapabilityStudy:
         """``results/capability-NAME``."""
         return default_folder(f"capability-{self.case.name}")
 
-    def speeds(self, static_clip: np.ndarray) -> np.ndarray:
-        """The dynamic speed grid [m/s]."""
-        return capability.speed_grid(DYNAMIC_SPEED_MARGIN * float(np.max(static_clip)),
+    def speeds(self, static_applied: np.ndarray) -> np.ndarray:
+        """The dynamic speed grid [m/s], up to a margin above the largest static capability of
+        what the simulation applies."""
+        return capability.speed_grid(DYNAMIC_SPEED_MARGIN * float(np.max(static_applied)),
                                      self.n_speeds)
 
     def run(self, progress: Progress = None) -> CapabilityResult:
@@ -156,6 +157,8 @@ class CapabilityStudy:
         started = time.perf_counter()
         case, directions = self.case, np.asarray(self.directions_deg)
         polar = pd.DataFrame({"direction_deg": directions,
+                              "static_applied_mps": capability.static_curve(
+                                  case.vehicle, directions, "applied"),
                               "static_clip_mps": capability.static_curve(case.vehicle,
                                                                          directions, "clip")})
         polar["static_thrusters_mps"] = (np.nan if case.vehicle.thrusters is None else
@@ -163,7 +166,7 @@ class CapabilityStudy:
                                                                  "thrusters"))
         grid = None
         if self.dynamic:
-            speeds = self.speeds(polar["static_clip_mps"].to_numpy())
+            speeds = self.speeds(polar["static_applied_mps"].to_numpy())
             scenarios = capability.dynamic_scenarios(case.scenarios(run_gains(case))[0],
                                                      directions, speeds, case.samples)
             check_step(scenarios[:1], source=step_source(case))
@@ -201,7 +204,9 @@ class CapabilityResult:
     Attributes
     ----------
     polar : pandas.DataFrame
-        Per direction: ``static_clip_mps``, ``static_thrusters_mps`` (NaN without thrusters),
+        Per direction: ``static_applied_mps`` (what the simulation applies: the thrusters'
+        mixing, else the per-axis clip), ``static_clip_mps``, ``static_thrusters_mps`` (optimal
+        allocation; NaN without thrusters),
         ``dynamic_mps`` (without ``--no-dynamic``: absent) [m/s] (``capability.csv``).
     grid : pandas.DataFrame or None
         Per direction, speed and sample, the p95 horizontal error after the transient [m]
