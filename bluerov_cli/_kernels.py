@@ -150,20 +150,6 @@ rates = njit(forceinline=True)(dynamics.closed_loop_rates)
 current_step = njit(forceinline=True)(environment.current_step)
 
 
-@njit(cache=True, pipeline_class=NoAliasCompiler)
-def scale_draws(draws, scale, out):
-    """``out[j, w, k] = draws[k, j, w] scale[w, k]``, as
-    :func:`bluerov_cli.environment.scale_draws`, eight columns at a time so that each cache line
-    of ``out`` is written whole."""
-    n, b, width = draws.shape
-    for first in range(0, n, 8):
-        last = min(first + 8, n)
-        for j in range(b):
-            for w in range(width):
-                for k in range(first, last):
-                    out[j, w, k] = draws[k, j, w] * scale[w, k]
-
-
 @_keyed_by_sources
 def current_velocity(sources):
     @njit(cache=True, pipeline_class=NoAliasCompiler)

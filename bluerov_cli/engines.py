@@ -198,10 +198,11 @@ def engine(name: str | None = None) -> Engine:
         return NUMPY_ENGINE
     if importlib.util.find_spec("numba") is None:
         raise ValueError("the numba engine needs numba installed")
-    from bluerov_cli import _kernels  # lazy: imports numba (see the module's docstring)
+    from bluerov_cli import _kernels, _normals_kernels  # lazy: import numba (module docstring)
 
-    return Engine("numba", CurrentKernels(_kernels.current_velocity, _kernels.scale_draws),
-                  _kernels)
+    return Engine("numba", CurrentKernels(_kernels.current_velocity,
+                                          _normals_kernels.current_innovations,
+                                          _normals_kernels.measurement_noise), _kernels)
 
 
 def closed_loop(params: BatchParameters, engine_name: str | None = None) -> ClosedLoop:

@@ -14,8 +14,10 @@ stream key ``key`` (a tuple of integers) uses the stream ``spawn_key=key``, spli
 stream ``(*key, 0)`` and a noise stream ``(*key, 1)``. ``bluerov run`` keys sample ``k`` by
 ``(k,)``; a sweep keys each scenario by its environment (:func:`environment_stream_key`), so that
 scenarios that differ only in their controller draw the same current and noise (common random
-numbers). Values are drawn in blocks of a fixed number of steps, scenario by scenario, so a
-scenario's inputs do not depend on the batch it runs in.
+numbers). Each stream is a counter-based Philox4x64-10 generator (:mod:`bluerov_cli.normals`,
+the stream version :data:`STREAM_VERSION`): the normal numbers of step ``s`` are a function of
+the stream's key and ``s`` alone, computed for every scenario of a window of steps at once, so a
+scenario's inputs do not depend on the batch, the window or the lane it is computed in.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from bluerov_cli.dynamics import StepInputs, cos_sin
-from bluerov_cli.layout import I_CURRENT_X, I_CURRENT_Y, INPUTS, N_INPUTS
+from bluerov_cli.layout import I_CURRENT_X, I_CURRENT_Y, I_NOISE, N_INPUTS
+from bluerov_cli.normals import current_normals, noise_normals
 
 NOISE_LEVELS = {
     "off": (0.0, 0.0, 0.0),
@@ -39,7 +42,8 @@ NOISE_LEVELS = {
 """Measurement-noise standard deviations per level [m, m, rad]."""
 
 BLOCK_STEPS = 1000
-"""Steps of random inputs drawn at a time; fixed so that streams never depend on batch size."""
+"""Steps that a window of prepared inputs divides (:func:`window_steps`): windows of one batch
+size line up with those of another every ``BLOCK_STEPS`` steps."""
 
 WINDOW_BYTES = 1 << 20
 """Most memory [bytes] the packed inputs of a window of steps take: small enough to stay in the
@@ -48,9 +52,8 @@ processor's cache while the steps read them (at 1024 scenarios a block of 1000 s
 
 
 def window_steps(block_steps: int, n_scenarios: int) -> int:
-    """Steps of inputs prepared at a time: the largest divisor of ``block_steps`` (so that a
-    window never straddles two blocks of draws) whose packed inputs fit in
-    :data:`WINDOW_BYTES`, and at least 1."""
+    """Steps of inputs prepared at a time: the largest divisor of ``block_steps`` whose packed
+    inputs fit in :data:`WINDOW_BYTES`, and at least 1."""
     step_bytes = N_INPUTS * n_scenarios * np.dtype(float).itemsize
     fitting = [d for d in range(1, block_steps + 1)
                if block_steps % d == 0 and d * step_bytes <= WINDOW_BYTES]
@@ -164,10 +167,52 @@ def current_velocity(speed_deviation, heading_deviation, a, innovation, mean, pa
                                                 mean[1])
 
 
-def scale_draws(draws, scale, out):
-    """``out[j, w, k] = draws[k, j, w] scale[w, k]``: draws of shape (n, b, width), made
-    step-major and scaled (NumPy)."""
-    np.multiply(draws.transpose(1, 2, 0), scale, out=out)
+def steps_column(first_step: int, n_steps: int) -> np.ndarray:
+    """Steps ``first_step`` to ``first_step + n_steps - 1`` as a (n_steps, 1) uint64 column, the
+    counters of the rows of a window."""
+    return np.arange(first_step, first_step + n_steps, dtype=np.uint64)[:, None]
+
+
+def current_innovations(keys, first_step, scale, innovation):
+    """``innovation[j, i, k] = scale[i, k] z_i`` of the normals ``z`` (speed, direction) of step
+    ``first_step + j`` of the current stream ``keys[:, k]`` (NumPy).
+
+    Parameters
+    ----------
+    keys : numpy.ndarray, shape (2, n), uint64
+        Philox keys of the scenarios' current streams (:func:`scenario_stream_keys`).
+    first_step : int
+        Step of the first row.
+    scale : numpy.ndarray, shape (2, n)
+        ``sigma sqrt(1 - a^2)`` of speed [m/s] and direction [rad].
+    innovation : numpy.ndarray, shape (m, 2, n)
+        Written [m/s, rad].
+    """
+    speed, direction = current_normals(keys[0], keys[1],
+                                       steps_column(first_step, innovation.shape[0]))
+    np.multiply(speed, scale[0], out=innovation[:, 0])
+    np.multiply(direction, scale[1], out=innovation[:, 1])
+
+
+def measurement_noise(keys, first_step, sigma, packed):
+    """``packed[j, I_NOISE + i, k] = sigma[i, k] z_i + 0`` of the normals ``z`` (x, y, yaw) of
+    step ``first_step + j`` of the noise stream ``keys[:, k]`` (NumPy); ``+ 0`` makes the noise
+    of a scenario without any ``+0.0``, never ``-0.0``.
+
+    Parameters
+    ----------
+    keys : numpy.ndarray, shape (2, n), uint64
+        Philox keys of the scenarios' noise streams (:func:`scenario_stream_keys`).
+    first_step : int
+        Step of the first row.
+    sigma : numpy.ndarray, shape (3, n)
+        Standard deviations [m, m, rad].
+    packed : numpy.ndarray, shape (m, N_INPUTS, n)
+        Packed inputs of the steps: the noise rows are written [m, m, rad].
+    """
+    normals = noise_normals(keys[0], keys[1], steps_column(first_step, packed.shape[0]))
+    for row, z in enumerate(normals):
+        packed[:, I_NOISE + row] = z * sigma[row] + 0.0
 
 
 @dataclass(frozen=True)
@@ -179,15 +224,23 @@ class CurrentKernels:
     ----------
     current_velocity : callable
         :func:`current_velocity`, or a compiled copy.
-    scale_draws : callable
-        :func:`scale_draws`, or a compiled copy.
+    current_innovations : callable
+        :func:`current_innovations`, or a compiled copy (the same bits).
+    measurement_noise : callable
+        :func:`measurement_noise`, or a compiled copy (the same bits).
     """
 
     current_velocity: Callable
-    scale_draws: Callable
+    current_innovations: Callable
+    measurement_noise: Callable
 
 
-NUMPY_CURRENT_KERNELS = CurrentKernels(current_velocity, scale_draws)
+NUMPY_CURRENT_KERNELS = CurrentKernels(current_velocity, current_innovations, measurement_noise)
+
+STREAM_VERSION = 2
+"""Version of the random streams' generator, recorded in every manifest: 1 was NumPy's PCG64
+with its ziggurat normals, drawn scenario by scenario; 2 is Philox4x64-10 with the Box-Muller
+transform of :mod:`bluerov_cli.normals`."""
 
 
 STREAM_KEY_VERSION = 1
@@ -221,36 +274,35 @@ def environment_stream_key(*, current: CurrentModel, noise_sigma, setpoint, init
     return (digest & 0xFFFFFFFF, digest >> 32, int(sample))
 
 
-def scenario_streams(seed: int, keys) -> list[tuple[np.random.Generator, np.random.Generator]]:
-    """Current and noise generators of each scenario stream key in ``keys`` of a run seeded with
-    ``seed``.
+def scenario_stream_keys(seed: int, keys) -> np.ndarray:
+    """Philox keys (2, 2, n) uint64 of the current (``[0]``) and noise (``[1]``) streams of each
+    scenario stream key in ``keys`` of a run seeded with ``seed``: column ``k`` of ``[child]``
+    is ``SeedSequence(seed, spawn_key=(*key, child)).generate_state(2, uint64)``, the key
+    ``numpy.random.Philox(SeedSequence(seed, spawn_key=(*key, child)))`` uses.
 
-    A key is a tuple of non-negative integers (an integer ``k`` stands for ``(k,)``). The
-    streams are PCG64 streams seeded by the children ``(*key, 0)`` and ``(*key, 1)`` of the
-    scenario's stream ``SeedSequence(seed, spawn_key=key)``: the words
-    ``generate_state(4, uint64)`` of ``SeedSequence(seed, spawn_key=(*key, child))``. Those
-    words are computed for all keys of one length at once (:func:`_seed_sequence_words`,
-    NumPy's algorithm, tested against it): building each ``SeedSequence`` costs some 35 µs,
-    which at 60 s scenarios is 6 % of the run.
+    A key is a tuple of non-negative integers (an integer ``k`` stands for ``(k,)``). The words
+    are computed for all keys of one length at once (:func:`_seed_sequence_words`, NumPy's
+    algorithm, tested against it): building each ``SeedSequence`` costs some 35 µs, which at
+    60 s scenarios is 6 % of the run.
     """
     keys = [(int(k),) if isinstance(k, int | np.integer) else tuple(int(w) for w in k)
             for k in keys]
-    streams: list = [None] * len(keys)
+    philox_keys = np.zeros((2, 2, len(keys)), dtype=np.uint64)
     by_length: dict = {}
     for position, key in enumerate(keys):
         if seed < 0 or any(not 0 <= w < 2**32 for w in key):  # not one word each: NumPy's own
-            streams[position] = tuple(np.random.Generator(np.random.PCG64(
-                np.random.SeedSequence(seed, spawn_key=(*key, child)))) for child in (0, 1))
+            for child in (0, 1):
+                philox_keys[child, :, position] = np.random.SeedSequence(
+                    seed, spawn_key=(*key, child)).generate_state(2, np.uint64)
         else:
             by_length.setdefault(len(key), []).append(position)
     for positions in by_length.values():
         words = np.array([(*keys[p], child) for p in positions for child in (0, 1)],
                          dtype=np.uint32)
-        generators = [np.random.Generator(np.random.PCG64(_PresetSeedSequence(w)))
-                      for w in _seed_sequence_words(seed, words)]
-        for p, pair in zip(positions, zip(generators[0::2], generators[1::2])):
-            streams[p] = pair
-    return streams
+        state = _seed_sequence_words(seed, words)[:, :2]  # the first words do not depend on
+        for child in (0, 1):                               # how many are generated
+            philox_keys[child][:, positions] = state[child::2].T
+    return philox_keys
 
 
 # numpy.random.SeedSequence's constants (numpy/random/bit_generator.pyx) and pool of 4 words.
@@ -309,24 +361,12 @@ def _seed_sequence_words(seed: int, spawn_keys: np.ndarray) -> np.ndarray:
     return np.stack([state[2 * i] | state[2 * i + 1] << np.uint64(32) for i in range(4)], axis=1)
 
 
-class _PresetSeedSequence(np.random.bit_generator.ISeedSequence):
-    """A seed sequence whose four 64-bit words are already known (PCG64 asks for no more)."""
-
-    def __init__(self, words: np.ndarray):
-        self.words = words
-
-    def generate_state(self, n_words, dtype=np.uint32):
-        if n_words != 4 or np.dtype(dtype) != np.uint64:
-            raise ValueError("a preset seed sequence holds four 64-bit words only")
-        return self.words.copy()
-
-
 class BatchEnvironment:
     """Inputs of a batch of scenarios, held per step.
 
-    Random draws are made block by block (``block_steps`` steps of each scenario's streams at a
-    time); the inputs are prepared from them window by window (:func:`window_steps`), steps in
-    order. Neither changes a number: only when it is computed.
+    The inputs are prepared window by window (:func:`window_steps`), steps in order, the normal
+    numbers of every scenario of a window at once; the window changes no number, only when it
+    is computed.
 
     Parameters
     ----------
@@ -337,13 +377,13 @@ class BatchEnvironment:
     seed : int
         Seed of the run.
     indices : sequence of int or tuple of int
-        Stream key of each column (:func:`scenario_streams`).
+        Stream key of each column (:func:`scenario_stream_keys`).
     dt : float
         Step [s].
     block_steps : int
-        Steps per block of random draws.
+        Steps that a window divides (:func:`window_steps`).
     kernels : CurrentKernels
-        The engine's functions that evaluate the current and rearrange the draws
+        The engine's functions that evaluate the current and draw the normal numbers
         (:attr:`bluerov_cli.engines.Engine.current_kernels`; NumPy's by default).
     """
 
@@ -351,7 +391,7 @@ class BatchEnvironment:
                  kernels: CurrentKernels = NUMPY_CURRENT_KERNELS):
         self.currents = list(currents)
         n = len(self.currents)
-        self.noise_sigma = np.asarray(noise_sigma, dtype=float).reshape(3, n)
+        self.noise_sigma = np.ascontiguousarray(np.reshape(noise_sigma, (3, n)), dtype=float)
         self.indices = list(indices)
         if len(self.indices) != n:
             raise ValueError("one scenario index per current is needed")
@@ -359,11 +399,10 @@ class BatchEnvironment:
         self.block_steps = int(block_steps)
         self.window_steps = window_steps(self.block_steps, n)
         self.seed = int(seed)
-        self._current_velocity = kernels.current_velocity
-        self._scale_draws = kernels.scale_draws
-        streams = scenario_streams(self.seed, self.indices)
-        self._current_rngs = [s[0] for s in streams]
-        self._noise_rngs = [s[1] for s in streams]
+        self._kernels = kernels
+        current_keys, noise_keys = scenario_stream_keys(self.seed, self.indices)
+        self._current_keys = np.ascontiguousarray(current_keys)
+        self._noise_keys = np.ascontiguousarray(noise_keys)
         self._noisy = np.any(self.noise_sigma > 0, axis=0)
         self._varying = np.array([not c.is_constant for c in self.currents], dtype=bool)
 
@@ -378,17 +417,16 @@ class BatchEnvironment:
         self._deviation = None  # (n,) twice: speed and direction deviations at the last step
 
         w = self.window_steps
-        self._block_start = None  # first step of the block of draws held
         self._window_start = None  # first step of the window of inputs held
-        self._buffers = {}
+        # kept from window to window: fresh large arrays would cost their page faults again
+        self._innovation = np.zeros((w, 2, n)) if self._varying.any() else None
         self._packed = np.zeros((w, N_INPUTS, n))  # per step: current x, y and noise rows
         self._current_x = self._packed[:, I_CURRENT_X]
         self._current_y = self._packed[:, I_CURRENT_Y]
-        self._noise = self._packed[:, INPUTS["noise"]]
         self._inputs = [StepInputs.from_packed(self._packed[j]) for j in range(w)]
         if not self._varying.any():  # the velocity of every step, as a varying current's
-            self._current_velocity(np.zeros(n), np.zeros(n), self._a, np.zeros((1, 2, n)),
-                                   self._mean, self._packed[:1])
+            kernels.current_velocity(np.zeros(n), np.zeros(n), self._a, np.zeros((1, 2, n)),
+                                     self._mean, self._packed[:1])
             self._current_x[1:] = self._current_x[0]
             self._current_y[1:] = self._current_y[0]
 
@@ -411,44 +449,24 @@ class BatchEnvironment:
         return step - start
 
     def _fill_window(self, start: int) -> None:
-        block_start = start - start % self.block_steps
-        if block_start != self._block_start:
-            self._draw_block()
-            self._block_start = block_start
-        first = start - block_start
-        rows = slice(first, first + self.window_steps)
         if self._varying.any():
-            self._fill_current(start, self._buffers["draws2"][:, rows])
+            self._fill_current(start)
         if self._noisy.any():
-            self._scale_draws(self._buffers["draws3"][:, rows], self.noise_sigma, self._noise)
+            self._kernels.measurement_noise(self._noise_keys, start, self.noise_sigma,
+                                            self._packed)
         self._window_start = start
 
-    def _buffer(self, name, shape):
-        """A work array kept from window to window (zeros at first): fresh large arrays would
-        cost their page faults again every time."""
-        if name not in self._buffers:
-            self._buffers[name] = np.zeros(shape)
-        return self._buffers[name]
-
-    def _draw_block(self) -> None:
-        """The standard normals of the next block of steps: ``draws2`` (n, b, 2) of the
-        current and ``draws3`` (n, b, 3) of the noise, scenario by scenario from its own
-        streams; the columns that need none stay zero."""
-        for rngs, columns, width in ((self._current_rngs, self._varying, 2),
-                                     (self._noise_rngs, self._noisy, 3)):
-            if columns.any():
-                draws = self._buffer(f"draws{width}",
-                                     (len(self.currents), self.block_steps, width))
-                for column in np.flatnonzero(columns):
-                    rngs[column].standard_normal(out=draws[column])
-
-    def _fill_current(self, start: int, draws: np.ndarray) -> None:
-        """The current velocity of the window from ``start``, from its draws (n, w, 2)."""
+    def _fill_current(self, start: int) -> None:
+        """The current velocity of the window from ``start``."""
         n = len(self.currents)
-        innovation = self._buffer("innovation", (self.window_steps, 2, n))  # step-major rows
-        self._scale_draws(draws, self._innovation_scale, innovation)
+        innovation = self._innovation
+        self._kernels.current_innovations(self._current_keys, start, self._innovation_scale,
+                                          innovation)
         if start == 0:
             # stationary first value sigma w_0, as the innovation of a zero deviation
             self._deviation = (np.zeros(n), np.zeros(n))
-            np.multiply(self._sigma, draws[:, 0, :].T, out=innovation[0])
-        self._current_velocity(*self._deviation, self._a, innovation, self._mean, self._packed)
+            first = current_normals(self._current_keys[0], self._current_keys[1],
+                                    steps_column(0, 1))
+            np.multiply(self._sigma, np.concatenate(first), out=innovation[0])
+        self._kernels.current_velocity(*self._deviation, self._a, innovation, self._mean,
+                                       self._packed)

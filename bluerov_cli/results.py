@@ -31,6 +31,7 @@ import pandas as pd
 from bluerov_cli import __version__
 from bluerov_cli.config import dump_toml
 from bluerov_cli.engines import ENGINE
+from bluerov_cli.environment import STREAM_VERSION
 from bluerov_cli.errors import BluerovError
 from bluerov_cli.layout import CSV_DEGREES, STATES, TIMESERIES_COLUMNS, TIMESERIES_UNITS
 from bluerov_cli.metric_registry import AXIS_UNITS, METRICS
@@ -467,6 +468,7 @@ def manifest(*, command: str, config: dict, seed: int | None, wall_time_s: float
         "created": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "wall_time_s": round(wall_time_s, 3),
         "seed": seed,
+        "streams": STREAM_VERSION,  # the random streams' generator (environment.py)
         "git_revision": git_revision(),
         "versions": package_versions(),
         "machine": {"platform": platform.platform(), "processor": platform.machine(),

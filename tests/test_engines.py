@@ -208,19 +208,6 @@ def test_a_constant_current_gives_the_same_bits_beside_a_varying_one(base_case):
     assert np.array_equal(alone.data[:, :, 0], together.data[:, :, 0])
 
 
-@pytest.mark.parametrize("width", [3, 2])
-def test_compiled_draw_scaling_equals_numpys(width):
-    from bluerov_cli import _kernels, environment
-
-    rng = np.random.default_rng(2)
-    draws, scale = rng.normal(size=(13, 7, width)), rng.uniform(size=(width, 13))
-    packed = np.zeros((7, 5, 13))  # the noise rows of a block, a strided view
-    numpy_out, compiled_out = np.empty((7, width, 13)), packed[:, 2:2 + width]
-    environment.scale_draws(draws, scale, numpy_out)
-    _kernels.scale_draws(draws, scale, compiled_out)
-    assert np.array_equal(numpy_out, compiled_out)
-
-
 def test_compiled_current_velocity_equals_numpys():
     """Same deviations bit for bit (the AR(1) recursion), velocities within the 2 ulp of the
     compiled cos and sin; a column's numbers do not depend on its lane."""

@@ -82,13 +82,14 @@ def test_axis_plant_frequency_response(base_case):
 
 def _reference_current(case, step):
     """The case's first-sample current at ``step``, from the recursion of the environment's
-    docstring on NumPy's own stream ``SeedSequence(seed, spawn_key=(0,))``, child 0, drawn in
-    blocks of 1000 steps of (speed, direction) standard normals."""
-    from bluerov_cli.environment import BLOCK_STEPS
+    docstring on NumPy's own Philox stream ``SeedSequence(seed, spawn_key=(0,))``, child 0:
+    each step's (speed, direction) standard normals are the Box-Muller pair of the first two of
+    its four words."""
+    from bluerov_cli.normals import box_muller
 
-    rng = np.random.default_rng(np.random.SeedSequence(case.seed, spawn_key=(0,)).spawn(2)[0])
-    draws = np.concatenate([rng.standard_normal((BLOCK_STEPS, 2))
-                            for _ in range(step // BLOCK_STEPS + 1)])
+    child = np.random.SeedSequence(case.seed, spawn_key=(0,)).spawn(2)[0]
+    words = np.random.Philox(child).random_raw(4 * (step + 1)).reshape(-1, 4)
+    draws = np.stack(box_muller(words[:, 0], words[:, 1]), axis=1)
     mean = np.array([case.current.speed_mps, math.radians(case.current.heading_deg)])
     sigma = case.current.cv * np.abs(mean)
     a = math.exp(-case.dt_s / case.current.correlation_time_s)

@@ -98,17 +98,20 @@ def test_identical_scenarios_on_different_streams_differ(noisy_batch):
 
 def test_scenario_streams_are_the_spawned_children_of_the_scenario_stream():
     """DESIGN §3: scenario k draws from SeedSequence(seed, spawn_key=(k,)); its current and
-    noise streams are that sequence's two spawned children. The streams' seeds are computed
-    for all scenarios at once, so this checks them against NumPy's own over seeds of one to
-    seven 32-bit words and indices up to 2^32 - 1 (and past it, where NumPy's path is taken)."""
-    from bluerov_cli.environment import scenario_streams
+    noise streams are that sequence's two spawned children, as NumPy's Philox keys them. The
+    keys are computed for all scenarios at once, so this checks them against NumPy's own over
+    seeds of one to seven 32-bit words and indices up to 2^32 - 1 (and past it, where NumPy's
+    path is taken)."""
+    from bluerov_cli.environment import scenario_stream_keys
 
     def assert_numpys_streams(seed, indices):
-        for k, streams in zip(indices, scenario_streams(seed, indices), strict=True):
-            expected = [np.random.default_rng(child).standard_normal(5)
-                        for child in np.random.SeedSequence(seed, spawn_key=(k,)).spawn(2)]
-            got = [rng.standard_normal(5) for rng in streams]
-            np.testing.assert_array_equal(got, expected)
+        keys = scenario_stream_keys(seed, indices)
+        for column, k in enumerate(indices):
+            for child, sequence in enumerate(np.random.SeedSequence(seed,
+                                                                    spawn_key=(k,)).spawn(2)):
+                expected = np.random.Philox(sequence).random_raw(4)
+                got = np.random.Philox(key=keys[child, :, column]).random_raw(4)
+                np.testing.assert_array_equal(got, expected)
 
     for seed in [0, 1, 7, 123456, 2**32 - 1, 2**32, 2**64 + 5, 2**127, 2**128 + 3, 2**200 + 9]:
         assert_numpys_streams(seed, [0, 1, 12, 4095, 2**31, 2**32 - 1])

@@ -11,30 +11,53 @@ from typer.testing import CliRunner
 
 from bluerov_cli.cli import app
 from bluerov_cli.config import load_sweep
-from bluerov_cli.environment import CurrentModel, environment_stream_key, scenario_streams
+from bluerov_cli.environment import (
+    STREAM_VERSION,
+    CurrentModel,
+    environment_stream_key,
+    scenario_stream_keys,
+)
+from bluerov_cli.normals import current_normals, noise_normals
 from bluerov_cli.studies.sweep import SweepStudy
 
 CONDITIONS = {"current": CurrentModel(1.0, 30.0, 0.1, 30.0), "noise_sigma": (0.001, 0.001, 1e-5),
               "setpoint": (1.0, 1.0, 0.17), "initial_state": (0.0,) * 6, "duration_s": 600.0,
               "dt_s": 0.01, "sample": 3}
+RECORDED_CURRENT_NORMALS = [-0.5945982729116419, 0.7513355126814462]
+RECORDED_NOISE_NORMALS = [0.008660348463995101, 0.14204626366677764, 0.489339575024]
 
 
 def test_stream_keys_of_three_words_are_numpys_spawned_children():
     """A key (low, high, sample) seeds SeedSequence(seed, spawn_key=key) and its two children,
-    as NumPy computes them; keys of other lengths and words past 2**32 in one call too."""
+    whose Philox streams NumPy keys as computed here; keys of other lengths and words past
+    2**32 in one call too."""
     keys = [(0, 0, 0), (2**32 - 1, 2**31 - 1, 7), environment_stream_key(**CONDITIONS), (5,),
             (4, 2**32 + 1, 0)]
     for seed in [0, 1, 2**32 + 3, 2**130 + 1]:
-        for key, streams in zip(keys, scenario_streams(seed, keys), strict=True):
-            expected = [np.random.default_rng(child).standard_normal(4)
-                        for child in np.random.SeedSequence(seed, spawn_key=key).spawn(2)]
-            np.testing.assert_array_equal([rng.standard_normal(4) for rng in streams], expected)
+        philox_keys = scenario_stream_keys(seed, keys)
+        for column, key in enumerate(keys):
+            children = np.random.SeedSequence(seed, spawn_key=key).spawn(2)
+            for child, sequence in enumerate(children):
+                np.testing.assert_array_equal(
+                    np.random.Philox(key=philox_keys[child, :, column]).random_raw(8),
+                    np.random.Philox(sequence).random_raw(8))
 
 
 def test_an_integer_key_is_the_one_word_key_of_bluerov_run():
-    one = scenario_streams(3, [12])[0]
-    other = scenario_streams(3, [(12,)])[0]
-    np.testing.assert_array_equal(one[1].standard_normal(3), other[1].standard_normal(3))
+    np.testing.assert_array_equal(scenario_stream_keys(3, [12]), scenario_stream_keys(3, [(12,)]))
+
+
+def test_the_current_and_noise_streams_of_the_case_are_recorded():
+    """The first step's normals of sample 0 of the base case's seed (42), recorded once with
+    STREAM_VERSION 2: a change of the generator changes every draw and must come with a new
+    STREAM_VERSION (and new results)."""
+    assert STREAM_VERSION == 2
+    current, noise = scenario_stream_keys(42, [0])
+    steps = np.array([[0]], dtype=np.uint64)
+    np.testing.assert_array_equal(np.ravel(current_normals(current[0], current[1], steps)),
+                                  RECORDED_CURRENT_NORMALS)
+    np.testing.assert_array_equal(np.ravel(noise_normals(noise[0], noise[1], steps)),
+                                  RECORDED_NOISE_NORMALS)
 
 
 @pytest.mark.parametrize(("name", "value"), [

@@ -1,0 +1,120 @@
+"""The compiled normal numbers: :mod:`bluerov_cli.normals` compiled by numba.
+
+Imported only with the ``numba`` engine. The functions of :mod:`bluerov_cli.normals` are
+compiled for one scenario's numbers (its two bit casts become LLVM bit casts), and the kernels
+below loop over the scenarios of each step with them, in a loop that LLVM vectorises, writing
+each step's numbers where the steps read them. Their operations are those NumPy performs on
+arrays (no fast-math, so no fused multiply-adds), so both engines, and the vector lanes and the
+scalar remainder of a loop, give the same bits.
+"""
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic, overload, register_jitable
+
+from bluerov_cli import normals
+from bluerov_cli._kernels import NoAliasCompiler
+from bluerov_cli.layout import I_NOISE
+
+# numba's disk cache notices edits to this file only: the kernels are closures over a digest of
+# the module they compile, a part of their cache key (as in bluerov_cli._kernels).
+SOURCES_DIGEST = hashlib.sha256(Path(normals.__file__).read_bytes()).hexdigest()
+
+
+@intrinsic
+def _bits_to_float(typingctx, bits):
+    if bits != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.uint64), codegen
+
+
+@intrinsic
+def _float_to_bits(typingctx, x):
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.uint64(types.float64), codegen
+
+
+@intrinsic
+def _sqrt(typingctx, x):
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        function = builder.module.declare_intrinsic("llvm.sqrt", [ir.DoubleType()])
+        return builder.call(function, args)
+
+    return types.float64(types.float64), codegen
+
+
+@overload(normals.square_root)
+def _square_root(x):
+    return lambda x: _sqrt(x)
+
+
+@overload(normals.as_float)
+def _as_float(bits):
+    return lambda bits: _bits_to_float(bits)
+
+
+@overload(normals.float_bits)
+def _float_bits(x):
+    return lambda x: _float_to_bits(x)
+
+
+for _function in (normals.mulhilo, normals.philox_round, normals.philox4x64, normals.step_words,
+                  normals.log_unit, normals.box_muller):
+    register_jitable(_function)
+current_normals = njit(forceinline=True)(normals.current_normals)
+noise_normals = njit(forceinline=True)(normals.noise_normals)
+
+
+def _current_innovations(sources):
+    @njit(cache=True, pipeline_class=NoAliasCompiler, error_model="numpy")
+    def current_innovations(keys, first_step, scale, innovation):
+        """``innovation[j, i, k] = scale[i, k] z_i`` of the current normals ``z`` of step
+        ``first_step + j`` of the stream ``keys[:, k]``, for every row of ``innovation``
+        (m, 2, n); no two of the arrays may share memory."""
+        sources  # noqa: B018  (the key of its cache)
+        for j in range(innovation.shape[0]):
+            step = np.uint64(first_step + j)
+            for k in range(keys.shape[1]):
+                speed, direction = current_normals(keys[0, k], keys[1, k], step)
+                innovation[j, 0, k] = speed * scale[0, k]
+                innovation[j, 1, k] = direction * scale[1, k]
+
+    return current_innovations
+
+
+def _measurement_noise(sources):
+    @njit(cache=True, pipeline_class=NoAliasCompiler, error_model="numpy")
+    def measurement_noise(keys, first_step, sigma, packed):
+        """``packed[j, I_NOISE + i, k] = sigma[i, k] z_i + 0`` of the noise normals ``z`` of
+        step ``first_step + j`` of the stream ``keys[:, k]``, for every step of ``packed``
+        (m, N_INPUTS, n); no two of the arrays may share memory."""
+        sources  # noqa: B018  (the key of its cache)
+        for j in range(packed.shape[0]):
+            step = np.uint64(first_step + j)
+            for k in range(keys.shape[1]):
+                x, y, yaw = noise_normals(keys[0, k], keys[1, k], step)
+                packed[j, I_NOISE, k] = x * sigma[0, k] + 0.0
+                packed[j, I_NOISE + 1, k] = y * sigma[1, k] + 0.0
+                packed[j, I_NOISE + 2, k] = yaw * sigma[2, k] + 0.0
+
+    return measurement_noise
+
+
+current_innovations = _current_innovations(SOURCES_DIGEST)
+measurement_noise = _measurement_noise(SOURCES_DIGEST)
