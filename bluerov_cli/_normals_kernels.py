@@ -1,9 +1,12 @@
 """The compiled normal numbers: :mod:`bluerov_cli.normals` compiled by numba.
 
 Imported only with the ``numba`` engine. The functions of :mod:`bluerov_cli.normals` are
-compiled for one scenario's numbers (its two bit casts become LLVM bit casts), and the kernels
-below loop over the scenarios of each step with them, in a loop that LLVM vectorises, writing
-each step's numbers where the steps read them. Their operations are those NumPy performs on
+compiled for one scenario's numbers (its bit casts become LLVM bit casts, its square root the
+``llvm.sqrt`` instruction), and the kernels below loop over the scenarios of each step with
+them, in a loop that LLVM vectorises, writing each step's numbers where the steps read them.
+The kernels use NumPy's error model: numba's default checks every division for a zero divisor,
+a branch that keeps LLVM from vectorising the loop (``log``'s ``f / (2 + f)`` never divides by
+zero). Their operations are those NumPy performs on
 arrays (no fast-math, so no fused multiply-adds), so both engines, and the vector lanes and the
 scalar remainder of a loop, give the same bits.
 """
@@ -16,13 +19,15 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic, overload, register_jitable
 
-from bluerov_cli import normals
+from bluerov_cli import layout, normals
 from bluerov_cli._kernels import NoAliasCompiler
 from bluerov_cli.layout import I_NOISE
 
 # numba's disk cache notices edits to this file only: the kernels are closures over a digest of
-# the module they compile, a part of their cache key (as in bluerov_cli._kernels).
-SOURCES_DIGEST = hashlib.sha256(Path(normals.__file__).read_bytes()).hexdigest()
+# the modules they compile (the numbers and the rows of the layout), a part of their cache key
+# (as in bluerov_cli._kernels).
+SOURCES_DIGEST = hashlib.sha256(b"".join(
+    Path(module.__file__).read_bytes() for module in (normals, layout))).hexdigest()
 
 
 @intrinsic
@@ -75,7 +80,7 @@ def _float_bits(x):
 
 
 for _function in (normals.mulhilo, normals.philox_round, normals.philox4x64, normals.step_words,
-                  normals.log_unit, normals.box_muller):
+                  normals.log_unit, normals.reduced_cos_sin, normals.box_muller):
     register_jitable(_function)
 current_normals = njit(forceinline=True)(normals.current_normals)
 noise_normals = njit(forceinline=True)(normals.noise_normals)

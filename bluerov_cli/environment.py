@@ -260,7 +260,7 @@ def environment_stream_key(*, current: CurrentModel, noise_sigma, setpoint, init
     the duration and the step [s]. Not the controller (gains, mode, objective), the vehicle,
     the case's name or its position in a sweep: scenarios that differ only in those draw the
     same current and noise. Three words below 2**32 each, so the streams' seeds are computed
-    in one batch (:func:`scenario_streams`).
+    in one batch (:func:`scenario_stream_keys`).
     """
     conditions = {
         "current": [current.speed_mps, current.heading_deg, current.cv,

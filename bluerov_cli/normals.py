@@ -20,9 +20,9 @@ Box-Muller: a pair of words ``(w_r, w_a)`` gives ``R cos theta, R sin theta`` wi
 ``R = sqrt(-2 ln u)``, ``u = 1 - 2^-52 (w_r >> 12)`` in ``(0, 1]`` (so ``R <= 8.49``), and
 ``theta = q pi/2 + (f - 1/2) pi/2``: the quarter turn ``q`` is the top two bits of ``w_a`` and
 ``f`` in ``[0, 1)`` its next 52 bits, so no reduction of the angle is needed. ``ln`` is
-fdlibm's ``e_log.c`` algorithm (argument reduction by the exponent, a degree-14 odd
-polynomial in ``s = f/(2 + f)``), and ``sin`` and ``cos`` on ``[-pi/4, pi/4]`` are fdlibm's
-``k_sin.c`` and ``k_cos.c`` polynomials.
+fdlibm's ``e_log.c`` algorithm (argument reduction by the exponent, then its polynomial
+``Lg1..Lg7`` in ``s = f/(2 + f)``), and ``sin`` and ``cos`` on ``[-pi/4, pi/4]`` are fdlibm's
+``k_sin.c`` and ``k_cos.c`` polynomials (those of :func:`bluerov_cli._kernels.cos_sin`).
 """
 
 import math
@@ -137,18 +137,23 @@ def log_unit(x):
     return k * LN2_HI - ((half_f2 - (s * (half_f2 + r) + k * LN2_LO)) - f)
 
 
-def box_muller(radius_word, angle_word):
-    """Two independent standard normal numbers from two uint64 words (the module's docstring)."""
-    u = 2.0 - as_float(_ONE_BITS | (radius_word >> _12))  # (0, 1], multiples of 2^-52
-    radius = square_root(-2.0 * log_unit(u))
-    f = as_float(_ONE_BITS | ((angle_word >> _10) & _MANTISSA)) - 1.0
-    r = (f - 0.5) * QUARTER_TURN
+def reduced_cos_sin(r):
+    """``(cos r, sin r)`` for ``|r| <= pi/4`` (fdlibm's ``k_cos.c`` and ``k_sin.c``)."""
     z = r * r
     sin_r = r + (z * r) * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))))
     half_z = 0.5 * z
     w = 1.0 - half_z
     cos_r = w + (((1.0 - w) - half_z)
                  + z * (z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))))))
+    return cos_r, sin_r
+
+
+def box_muller(radius_word, angle_word):
+    """Two independent standard normal numbers from two uint64 words (the module's docstring)."""
+    u = 2.0 - as_float(_ONE_BITS | (radius_word >> _12))  # (0, 1], multiples of 2^-52
+    radius = square_root(-2.0 * log_unit(u))
+    f = as_float(_ONE_BITS | ((angle_word >> _10) & _MANTISSA)) - 1.0
+    cos_r, sin_r = reduced_cos_sin((f - 0.5) * QUARTER_TURN)
     # turn (cos r, sin r) by q quarter turns: q odd swaps the two, q = 1, 2 negates the first
     # and q = 2, 3 the second; bit operations, exact
     quarter = angle_word >> _62

@@ -57,7 +57,7 @@ class Scenario:
         Anti-windup of the integrators (:data:`bluerov_cli.pid.ANTI_WINDUP`): ``none`` (the
         paper), ``clamp`` or ``back-calculation`` with each axis's gain ``kb``.
     stream : tuple of int
-        Key of its random stream (:func:`bluerov_cli.environment.scenario_streams`); empty for
+        Key of its random stream (:func:`bluerov_cli.environment.scenario_stream_keys`); empty for
         ``(index,)``.
     metrics : MetricSettings
         How the run's metrics are measured (settling band, station-keeping window).

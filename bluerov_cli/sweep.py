@@ -37,7 +37,12 @@ import pandas as pd
 
 from bluerov_cli import AXES
 from bluerov_cli.config import Case, Sweep, dump_toml
-from bluerov_cli.environment import NOISE_LEVELS, CurrentModel, environment_stream_key
+from bluerov_cli.environment import (
+    NOISE_LEVELS,
+    STREAM_VERSION,
+    CurrentModel,
+    environment_stream_key,
+)
 from bluerov_cli.errors import ConfigError, NotAnalysable, SimulationError
 from bluerov_cli.linearize import (
     OperatingPoint,
@@ -332,7 +337,8 @@ def run_chunks(items, work, *, batch_size=1024, workers=1, client=None, resume=F
     ranges = chunk_ranges(len(items), batch_size)
     # The chunk starts too: chunk files are named by number, so a resume must cut the same way.
     state = {"fingerprint": digest, "batch_size": batch_size, "n_scenarios": len(items),
-             "chunk_starts": [start for start, _ in ranges]}
+             "chunk_starts": [start for start, _ in ranges],
+             "streams": STREAM_VERSION}  # chunks of other random streams are not resumed
 
     check_work(work, resume=resume, force=True)  # the study asked for resume or force
     work.mkdir(parents=True, exist_ok=True)

@@ -20,8 +20,8 @@
  * Gauss-Markov speed and direction of the current and three measurement noises. They come from
  * xoshiro256+ (Blackman and Vigna, https://prng.di.unimi.it/xoshiro256plus.c) seeded by
  * splitmix64, turned into normals by the Box-Muller transform: NOT the engine's generator
- * (NumPy's PCG64 and ziggurat), only a cheap one of the same kind of cost, so that the
- * noisy figure tells what the normals cost.
+ * (Philox4x64-10, its Box-Muller with polynomial log, sin and cos), only a cheap one of the
+ * same kind of cost, so that the noisy figure tells what the normals cost.
  *
  * No fast-math and no fused multiply-adds (built with -ffp-contract=off): the same IEEE
  * operations as the engine, in the same order, but cos and sin from the C library (the

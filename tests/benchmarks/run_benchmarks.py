@@ -31,7 +31,14 @@ import numpy as np
 import pandas as pd
 
 from bluerov_cli.config import load_case
-from bluerov_cli.environment import CurrentModel
+from bluerov_cli.engines import engine
+from bluerov_cli.environment import (
+    BLOCK_STEPS,
+    CurrentModel,
+    scenario_stream_keys,
+    window_steps,
+)
+from bluerov_cli.layout import N_INPUTS
 from bluerov_cli.simulate import simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # run as a script: the sibling module
@@ -63,6 +70,28 @@ def engine_ns_per_scenario_step(n_scenarios: int, simulated_s: float, *, noise: 
     return elapsed / (n_scenarios * scenarios[0].n_steps) * 1e9
 
 
+def normals_ns_per_scenario_step(n_scenarios: int, simulated_s: float) -> float:
+    """Cost of the five normal numbers of a scenario-step alone (the current's innovations and
+    the measurement noise, lv1), as the engine computes them window by window into the packed
+    inputs of ``n_scenarios`` base-case scenarios over ``simulated_s``, without the RK4."""
+    scenario = load_case(BASE).scenarios()[0]
+    n_steps = replace(scenario, duration_s=simulated_s).n_steps
+    kernels = engine().current_kernels
+    keys = scenario_stream_keys(scenario.seed, range(n_scenarios))
+    sigma = np.repeat(np.reshape(scenario.noise_sigma, (3, 1)), n_scenarios, axis=1)
+    scale = np.full((2, n_scenarios), 0.01)
+    w = window_steps(BLOCK_STEPS, n_scenarios)
+    innovation, packed = np.zeros((w, 2, n_scenarios)), np.zeros((w, N_INPUTS, n_scenarios))
+    kernels.current_innovations(keys[0], 0, scale, innovation)  # load the compiled kernels
+    kernels.measurement_noise(keys[1], 0, sigma, packed)
+    start = time.perf_counter()
+    for first in range(0, n_steps, w):
+        kernels.current_innovations(keys[0], first, scale, innovation)
+        kernels.measurement_noise(keys[1], first, sigma, packed)
+    elapsed = time.perf_counter() - start
+    return elapsed / (n_scenarios * len(range(0, n_steps, w)) * w) * 1e9
+
+
 def still(scenario):
     """``scenario`` with the noise off and the current constant at its mean."""
     current = scenario.current
@@ -86,6 +115,7 @@ def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
         engine_noisy = engine_ns_per_scenario_step(n_scenarios, simulated_s)
         c_still, _ = c_reference.bench(binary, scenario, n_scenarios, noise=False)
         engine_still = engine_ns_per_scenario_step(n_scenarios, simulated_s, noise=False)
+        normals = normals_ns_per_scenario_step(n_scenarios, simulated_s)
     case = f"{n_scenarios} scenarios x {simulated_s:g} s"
     figures = [
         ("engine, noise and current on", engine_noisy, "ns/scenario-step"),
@@ -98,6 +128,10 @@ def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
         ("engine without noise / C without", engine_still / c_still, "x"),
         ("engine's normals and current (share of its cost)",
          (engine_noisy - engine_still) / engine_noisy, "fraction"),
+        ("engine's five normals alone (Philox4x64-10, Box-Muller)", normals,
+         "ns/scenario-step"),
+        ("engine's normals alone (share of its cost with noise)", normals / engine_noisy,
+         "fraction"),
         ("C's normals and current (share of its cost)", (c_noisy - c_still) / c_noisy,
          "fraction"),
     ]
