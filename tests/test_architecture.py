@@ -23,7 +23,7 @@ LAYERS = {
     "numerics": ("vehicle", "thrusters", "environment", "pid", "dynamics", "integrate", "design",
                  "simulate", "linearize", "tuning", "metrics", "metric_registry", "analysis",
                  "selection", "statistics", "allocation", "capability",
-                 "layout", "engines", "backends", "_kernels",
+                 "layout", "engines", "backends", "_kernels", "normals", "_normals_kernels",
                  "__init__"),  # the package's constants (AXES, __version__)
     "edges": ("config", "config_schema", "results", "plots", "errors", "shipped", "export"),
 }
