@@ -50,10 +50,11 @@ run: $(STAMP)
 # The transfer section: the base case on the paper's model and on the BlueROV2 Heavy at 1 and
 # 0.5 m/s (configs/sweeps/transfer.toml, 256 scenarios of 600 s; on the Heavy the gains are
 # re-tuned to the base case's bandwidth and phase margin), and the DP capability polar of each
-# vehicle with its base-case gains: every 10 deg (the base case's 20 deg off the heading and
-# abeam on the grid), 8 speeds, 2 samples (576 scenarios each) of the base case's 600 s, the
-# record the sweeps judge station keeping on (its last 100 s).
-TRANSFER_CAPABILITY := paper-1-30-0.1-fx-lv1 heavy-1-30-0.1-tn-lv1
+# vehicle with the gains of a current it holds (the paper's base case; the Heavy's gains re-tuned
+# at 0.5 m/s, as at 1 m/s it cannot hold station): every 10 deg (the base case's 20 deg off the
+# heading and abeam on the grid), 8 speeds, 2 samples (576 scenarios each) of the base case's
+# 600 s, the record the sweeps judge station keeping on (its last 100 s).
+TRANSFER_CAPABILITY := paper-1-30-0.1-fx-lv1 heavy-0.5-30-0.1-tn-lv1
 TRANSFER_POLAR := --direction-step 10 --speeds 8 --samples 2 --duration 600
 paper: $(STAMP)
 	$(BIN)/bluerov sweep configs/sweeps/paper.toml --out results/paper-study --force \

@@ -651,6 +651,10 @@ def test_a_paired_difference_is_worded_with_its_interval():
     assert _paired_cell(comparison, 0.1) == "-12 % (-20 % to -4 %) better"
     # Without a finite reference mean the cell keeps the metric's unit.
     assert _paired_cell(comparison, 0.0, "m") == "-0.012 m (-0.02 m to -0.004 m) better"
+    # Nor where a share would pass +-1000 % (here +1200 % to +2000 %).
+    worse = PairedComparison(0.016, 0.012, 0.02, 0.95, 32, 0, "worse")
+    assert _paired_cell(worse, 0.001, "m") == "0.016 m (0.012 m to 0.02 m) worse"
+    assert _paired_cell(worse, 0.01, "m") == "+160 % (+120 % to +200 %) worse"
     same = PairedComparison(0.0, 0.0, 0.0, 0.95, 32, 0, "same")
     assert _paired_cell(same, 1.0) == "identical runs: same"
 
@@ -910,7 +914,7 @@ def transfer_dirs(configs, tmp_path_factory):
     result = invoke("sweep", path, "--out", runs / "transfer", "--quiet")
     assert result.exit_code in (0, 1), result.output
     folders = [runs / "transfer"]
-    for case in ("paper-1-30-0.1-fx-lv1", "heavy-1-30-0.1-tn-lv1"):
+    for case in ("paper-1-30-0.1-fx-lv1", "heavy-0.5-30-0.1-tn-lv1"):
         out = runs / f"capability-{case}"
         result = invoke("capability", configs / "cases" / "transfer" / f"{case}.toml",
                         "--speeds", 2, "--samples", 2, "--duration", 10, "--out", out, "--quiet")

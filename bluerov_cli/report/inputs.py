@@ -50,7 +50,7 @@ PRODUCERS = {
     "sensitivity": "bluerov sensitivity configs/cases/1-30-0.1-fx-lv1.toml --axis all "
                    "--time-domain --linearisation all --out results/paper-sensitivity",
     "transfer": "bluerov sweep configs/sweeps/transfer.toml --out results/paper-transfer",
-    "capability": "bluerov capability configs/cases/transfer/heavy-1-30-0.1-tn-lv1.toml "
+    "capability": "bluerov capability configs/cases/transfer/heavy-0.5-30-0.1-tn-lv1.toml "
                   "--out results/paper-capability-heavy",
 }
 """The commands that produce the folders the paper's sections need (quoted when missing)."""
