@@ -1130,7 +1130,8 @@ def plot_capability(polar, *, ax=None, title=None):
             ax.plot(closed, np.append(values, values[0]), style, color=color, label=label)
     ax.set_rlim(0, None)
     ax.set_rlabel_position(112.5)
-    ax.legend(loc="lower center", bbox_to_anchor=(0.5, -0.18), fontsize="small", frameon=False)
+    # Below the axes and their 180 deg label, however many curves the legend lists.
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), fontsize="small", frameon=False)
     ax.set_title(title or "DP capability [m/s]", fontsize="medium")
     fig.tight_layout()
     return fig
@@ -1146,6 +1147,7 @@ def plot_capability_polars(polars: dict):
     for ax, (title, polar) in zip(axes[0], polars.items()):
         plot_capability(polar, ax=ax, title=title)
         ax.set_rlim(0, 1.05 * top)
+    fig.tight_layout()  # again, with every panel's title and legend in place
     return fig
 
 
