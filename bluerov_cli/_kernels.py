@@ -20,7 +20,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import FunctionPass, register_pass
 from numba.core.typed_passes import NopythonTypeInference
@@ -235,9 +235,24 @@ def _rk4_column(x, u, p, h, fossen, thrusters):
 
 
 # Each kernel below is compiled for each kind of batch, ``(fossen, thrusters)``: with or without
-# vehicles of Fossen's general form and with or without vehicles with thrusters (constants of
-# the closure); ``(False, False)``, the paper's, leaves both out.
-KINDS = ((False, False), (True, False), (False, True), (True, True))
+# vehicles of Fossen's general form, and the thruster slots the batch evaluates
+# (:func:`bluerov_cli.dynamics.thruster_slots`, 0 without vehicles with thrusters), constants of
+# the closure; ``(False, 0)``, the paper's, leaves both out. A kernel that calls one of another
+# kind picks it by the kind's position ``which`` in KINDS, a constant too: numba compiles only
+# the branch taken.
+KINDS = tuple((fossen, slots) for slots in (0, *layout.THRUSTER_SLOTS)
+              for fossen in (False, True))
+
+
+def _column_h(h, k):
+    """The step [s] of column ``k``: ``h`` itself, or ``h[k]`` of a step per column."""
+
+
+@overload(_column_h, inline="always")
+def _column_h_overload(h, k):
+    if isinstance(h, types.Array):
+        return lambda h, k: h[k]
+    return lambda h, k: h
 
 
 def _batch_field(sources, fossen, thrusters):
@@ -257,23 +272,77 @@ def _batch_field(sources, fossen, thrusters):
 def _rk4_step(sources, fossen, thrusters):
     @njit(cache=True, pipeline_class=NoAliasCompiler)
     def rk4_step(x, u, p, h, out):
-        """One classical RK4 step of every column of ``x`` into ``out``; no two of the arrays may
-        share memory."""
+        """One classical RK4 step of every column of ``x`` into ``out``, of ``h`` [s] or of
+        ``h[k]`` for column ``k``; no two of the arrays may share memory."""
         sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
         for k in range(x.shape[1]):
-            _store(out, k, _rk4_column(_state(x, k), _inputs(u, k), _parameters(p, k), h,
-                                       fossen, thrusters))
+            _store(out, k, _rk4_column(_state(x, k), _inputs(u, k), _parameters(p, k),
+                                       _column_h(h, k), fossen, thrusters))
 
     return rk4_step
 
 
-BATCH_FIELD = {kind: _batch_field(SOURCES_DIGEST, *kind) for kind in KINDS}
-RK4_STEP = {kind: _rk4_step(SOURCES_DIGEST, *kind) for kind in KINDS}
-_rk4_step_paper, _rk4_step_fossen, _rk4_step_thrusters, _rk4_step_both = (
-    RK4_STEP[kind] for kind in KINDS)
+# Globals, not closure values, of the kernels that call them: a closure's values are pickled into
+# its cache key, and a kernel's pickle differs from process to process.
+_field_0, _field_1, _field_2, _field_3, _field_4, _field_5 = (
+    _batch_field(SOURCES_DIGEST, *kind) for kind in KINDS)
+_step_0, _step_1, _step_2, _step_3, _step_4, _step_5 = (
+    _rk4_step(SOURCES_DIGEST, *kind) for kind in KINDS)
 
 
-def _rk4_steps(sources, fossen, thrusters):
+def _batch_field_entry(sources, which):
+    @njit(cache=True)
+    def batch_field(x, u, p, out):
+        """``_batch_field``'s kernel of kind ``which``, called from compiled code: there LLVM
+        vectorises its loop over the scenarios, which it leaves scalar in a kernel called
+        from Python."""
+        sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
+        if which == 0:
+            _field_0(x, u, p, out)
+        elif which == 1:
+            _field_1(x, u, p, out)
+        elif which == 2:
+            _field_2(x, u, p, out)
+        elif which == 3:
+            _field_3(x, u, p, out)
+        elif which == 4:
+            _field_4(x, u, p, out)
+        else:
+            _field_5(x, u, p, out)
+
+    return batch_field
+
+
+def _rk4_step_entry(sources, which):
+    @njit(cache=True)
+    def rk4_step(x, u, p, h, out):
+        """``_rk4_step``'s kernel of kind ``which``, called from compiled code (as
+        ``_batch_field_entry``)."""
+        sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
+        if which == 0:
+            _step_0(x, u, p, h, out)
+        elif which == 1:
+            _step_1(x, u, p, h, out)
+        elif which == 2:
+            _step_2(x, u, p, h, out)
+        elif which == 3:
+            _step_3(x, u, p, h, out)
+        elif which == 4:
+            _step_4(x, u, p, h, out)
+        else:
+            _step_5(x, u, p, h, out)
+
+    return rk4_step
+
+
+BATCH_FIELD = {kind: _batch_field_entry(SOURCES_DIGEST, which)
+               for which, kind in enumerate(KINDS)}
+RK4_STEP = {kind: _rk4_step_entry(SOURCES_DIGEST, which) for which, kind in enumerate(KINDS)}
+
+
+def _rk4_steps(sources, which):
+    thrusters = KINDS[which][1]
+
     @njit(cache=True)
     def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
         """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x``.
@@ -296,19 +365,24 @@ def _rk4_steps(sources, fossen, thrusters):
         current, following = x, work
         taken = 0
         for j in range(u_steps.shape[0]):
-            if fossen and thrusters:
-                _rk4_step_both(current, u_steps[j], p, h, following)
-            elif fossen:
-                _rk4_step_fossen(current, u_steps[j], p, h, following)
-            elif thrusters:
-                _rk4_step_thrusters(current, u_steps[j], p, h, following)
+            u = u_steps[j]
+            if which == 0:
+                _step_0(current, u, p, h, following)
+            elif which == 1:
+                _step_1(current, u, p, h, following)
+            elif which == 2:
+                _step_2(current, u, p, h, following)
+            elif which == 3:
+                _step_3(current, u, p, h, following)
+            elif which == 4:
+                _step_4(current, u, p, h, following)
             else:
-                _rk4_step_paper(current, u_steps[j], p, h, following)
+                _step_5(current, u, p, h, following)
             if check_side and thrusters:  # column by column, the margins of the mixing
                 changed = 0
                 for k in range(x.shape[1]):
                     after = margins(following[TAU_F0, k], following[TAU_F0 + 1, k],
-                                    following[TAU_F0 + 2, k], _parameters(p, k), True)
+                                    following[TAU_F0 + 2, k], _parameters(p, k), thrusters)
                     for i in range(N_THRUSTS):
                         changed += (after[i] > 0.0) != side[i, k]
                 if changed:
@@ -330,11 +404,8 @@ def _rk4_steps(sources, fossen, thrusters):
     return rk4_steps
 
 
-RK4_STEPS = {kind: _rk4_steps(SOURCES_DIGEST, *kind) for kind in KINDS}
-# Globals, not closure values, of the kernels that call them: a closure's values are pickled into
-# its cache key, and a kernel's pickle differs from process to process.
-_rk4_steps_paper, _rk4_steps_fossen, _rk4_steps_thrusters, _rk4_steps_both = (
-    RK4_STEPS[kind] for kind in KINDS)
+RK4_STEPS = {kind: _rk4_steps(SOURCES_DIGEST, which) for which, kind in enumerate(KINDS)}
+_steps_0, _steps_1, _steps_2, _steps_3, _steps_4, _steps_5 = RK4_STEPS.values()  # globals
 
 
 @njit(cache=True)
@@ -363,7 +434,7 @@ def _book_step(x, done, t0, dt, n_steps, check_every, records, rows, record_ever
                 records[index, r, k] = x[rows[r], k]
 
 
-def _rk4_booked_steps(sources, fossen, thrusters):
+def _rk4_booked_steps(sources, which):
     @njit(cache=True)
     def rk4_booked_steps(x, u_steps, p, h, side, check_side, limits, work, first_step, t0,
                          n_steps, check_every, records, rows, record_every, diverged_at):
@@ -388,14 +459,18 @@ def _rk4_booked_steps(sources, fossen, thrusters):
                 upto = min(upto, (done // record_every + 1) * record_every)
             wanted = upto - done
             run = u_steps[done - first_step:upto - first_step]
-            if fossen and thrusters:
-                taken = _rk4_steps_both(x, run, p, h, side, check_side, limits, work)
-            elif fossen:
-                taken = _rk4_steps_fossen(x, run, p, h, side, check_side, limits, work)
-            elif thrusters:
-                taken = _rk4_steps_thrusters(x, run, p, h, side, check_side, limits, work)
+            if which == 0:
+                taken = _steps_0(x, run, p, h, side, check_side, limits, work)
+            elif which == 1:
+                taken = _steps_1(x, run, p, h, side, check_side, limits, work)
+            elif which == 2:
+                taken = _steps_2(x, run, p, h, side, check_side, limits, work)
+            elif which == 3:
+                taken = _steps_3(x, run, p, h, side, check_side, limits, work)
+            elif which == 4:
+                taken = _steps_4(x, run, p, h, side, check_side, limits, work)
             else:
-                taken = _rk4_steps_paper(x, run, p, h, side, check_side, limits, work)
+                taken = _steps_5(x, run, p, h, side, check_side, limits, work)
             done += taken
             if taken < wanted:  # before a kinked step: between two records and checks
                 break
@@ -406,19 +481,20 @@ def _rk4_booked_steps(sources, fossen, thrusters):
     return rk4_booked_steps
 
 
-RK4_BOOKED_STEPS = {kind: _rk4_booked_steps(SOURCES_DIGEST, *kind) for kind in KINDS}
+RK4_BOOKED_STEPS = {kind: _rk4_booked_steps(SOURCES_DIGEST, which)
+                    for which, kind in enumerate(KINDS)}
 
 
 def _batch_margins(sources):
     @njit(cache=True)
-    def batch_margins(x, p, out):
+    def batch_margins(x, p, slots, out):
         """:func:`bluerov_cli.dynamics.saturation_margins` of every column of ``x``
         (N_STATES, n) of a batch with thrusters into ``out`` (N_THRUSTS, n), with the packed
-        parameters ``p`` (N_PARAMETERS, n)."""
+        parameters ``p`` (N_PARAMETERS, n) and the batch's thruster slots ``slots``."""
         sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
         for k in range(x.shape[1]):
             margin = margins(x[TAU_F0, k], x[TAU_F0 + 1, k], x[TAU_F0 + 2, k],
-                             _parameters(p, k), True)
+                             _parameters(p, k), slots)
             for i in range(N_THRUSTS):
                 out[i, k] = margin[i]
 
@@ -428,10 +504,10 @@ def _batch_margins(sources):
 batch_margins = _batch_margins(SOURCES_DIGEST)
 
 
-def kind(p) -> tuple[bool, bool]:
+def kind(p) -> tuple[bool, int]:
     """The kind of batch of the packed parameters ``p``: ``(fossen, thrusters)``, the key of
-    the kernels compiled for it."""
-    return dynamics.has_fossen_form(p), dynamics.has_thrusters(p)
+    the kernels compiled for it (``thrusters``: :func:`bluerov_cli.dynamics.thruster_slots`)."""
+    return dynamics.has_fossen_form(p), dynamics.thruster_slots(p)
 
 
 def batch_field(x, u, p, out, batch_kind=None):

@@ -71,6 +71,7 @@ from bluerov_cli.layout import (
     P_TRACKING,
     PARAMETERS,
     STATES,
+    THRUSTER_SLOTS,
 )
 from bluerov_cli.pid import pid_step
 from bluerov_cli.vehicle import Vehicle
@@ -107,9 +108,10 @@ def closed_loop_rates(x, u, p, fossen, thrusters):
         Whether any scenario has a vehicle of Fossen's general form (a constant of the batch,
         and of a compiled kernel, which then leaves the general model out): those scenarios
         get :func:`fossen_rates`, the others the paper's per-axis arithmetic, unchanged.
-    thrusters : bool
-        Whether any scenario has a vehicle with thrusters (a constant as ``fossen``): those
-        scenarios get the thrust of :func:`allocated_force` instead of the per-axis clip.
+    thrusters : int
+        The thruster slots the batch's vehicles use, 0 if none has thrusters
+        (:func:`thruster_slots`; a constant as ``fossen``): the scenarios with thrusters get
+        the thrust of :func:`allocated_force` of those slots instead of the per-axis clip.
 
     Returns
     -------
@@ -131,7 +133,7 @@ def closed_loop_rates(x, u, p, fossen, thrusters):
     tau_r = saturate(x[TAU_F_R], lim_r)
     if thrusters:
         tau_u, tau_v, tau_r = thruster_force(x[TAU_F_U], x[TAU_F_V], x[TAU_F_R], p,
-                                             tau_u, tau_v, tau_r)
+                                             tau_u, tau_v, tau_r, thrusters)
     du = (tau_u - (p[P_D_LIN] + p[P_D_QUAD] * np.abs(ur)) * ur) * p[P_INV_INERTIA]
     dv = (tau_v - (p[P_D_LIN + 1] + p[P_D_QUAD + 1] * np.abs(vr)) * vr) * p[P_INV_INERTIA + 1]
     dr = (tau_r - (p[P_D_LIN + 2] + p[P_D_QUAD + 2] * np.abs(rr)) * rr) * p[P_INV_INERTIA + 2]
@@ -221,26 +223,28 @@ def thruster_command(i, tau_u, tau_v, tau_r, p):
     return p[row] * tau_u + p[row + 1] * tau_v + p[row + 2] * tau_r
 
 
-def mixing_ratio(tau_u, tau_v, tau_r, p):
+def mixing_ratio(tau_u, tau_v, tau_r, p, slots=MAX_THRUSTERS):
     """The largest ratio of a mixed thrust ``(K tau)_i`` to its own limit on its side, forward
-    or reverse [-] (1: at the limit; 0 for a zero demand). Arithmetic and ufuncs only, as
-    :func:`closed_loop_rates`."""
+    or reverse [-] (1: at the limit; 0 for a zero demand), over the first ``slots`` thruster
+    slots (those beyond the vehicle's thrusters are zero and change nothing). Arithmetic and
+    ufuncs only, as :func:`closed_loop_rates`."""
     ratio = 0.0 * tau_u
-    for i in range(MAX_THRUSTERS):
+    for i in range(slots):
         command = thruster_command(i, tau_u, tau_v, tau_r, p)
         ratio = larger(ratio, larger(command * p[P_INV_FORWARD + i],
                                      -command * p[P_INV_REVERSE + i]))
     return ratio
 
 
-def allocated_force(tau_u, tau_v, tau_r, p):
+def allocated_force(tau_u, tau_v, tau_r, p, slots=MAX_THRUSTERS):
     """``B u`` [N, N, N m] of ArduSub's mixing of the demand ``tau``: ``u = K tau / s`` with
     ``s = max(1, mixing_ratio)``, so that no thrust exceeds its forward or reverse limit and,
     ``B K`` being the identity, the force keeps the direction of the demand
-    (:meth:`bluerov_cli.allocation.ThrusterLayout.mix`, rule ``scale``)."""
-    scale = larger(1.0, mixing_ratio(tau_u, tau_v, tau_r, p))
+    (:meth:`bluerov_cli.allocation.ThrusterLayout.mix`, rule ``scale``); over the first
+    ``slots`` thruster slots, as :func:`mixing_ratio`."""
+    scale = larger(1.0, mixing_ratio(tau_u, tau_v, tau_r, p, slots))
     force_u, force_v, force_r = 0.0 * tau_u, 0.0 * tau_v, 0.0 * tau_r
-    for i in range(MAX_THRUSTERS):
+    for i in range(slots):
         thrust = thruster_command(i, tau_u, tau_v, tau_r, p) / scale
         column = P_CONFIGURATION + 3 * i
         force_u = force_u + p[column] * thrust
@@ -249,11 +253,11 @@ def allocated_force(tau_u, tau_v, tau_r, p):
     return force_u, force_v, force_r
 
 
-def thruster_force(tau_f_u, tau_f_v, tau_f_r, p, clip_u, clip_v, clip_r):
-    """The applied thrust [N, N, N m]: :func:`allocated_force` of the low-passed ``tau_f``
-    where the scenario's vehicle has thrusters, else the clipped ``(clip_u, clip_v, clip_r)``
-    as given (bit for bit)."""
-    force_u, force_v, force_r = allocated_force(tau_f_u, tau_f_v, tau_f_r, p)
+def thruster_force(tau_f_u, tau_f_v, tau_f_r, p, clip_u, clip_v, clip_r, slots):
+    """The applied thrust [N, N, N m]: :func:`allocated_force` (over ``slots`` thruster
+    slots) of the low-passed ``tau_f`` where the scenario's vehicle has thrusters, else the
+    clipped ``(clip_u, clip_v, clip_r)`` as given (bit for bit)."""
+    force_u, force_v, force_r = allocated_force(tau_f_u, tau_f_v, tau_f_r, p, slots)
     flag = p[P_THRUSTERS]
     return (select(flag, force_u, clip_u), select(flag, force_v, clip_v),
             select(flag, force_r, clip_r))
@@ -264,15 +268,16 @@ def saturation_margins(tau_f_u, tau_f_v, tau_f_r, p, thrusters):
     for the per-axis clip; for a vehicle with thrusters, ``mixing_ratio - 1`` [-], zero where
     the mixing starts or stops scaling, and -1 twice (no other kink).
 
-    Parameters are those of :func:`closed_loop_rates` (``thrusters`` likewise a constant);
-    arithmetic and ufuncs only. Returns a tuple of three.
+    Parameters are those of :func:`closed_loop_rates` (``thrusters`` likewise the slots
+    used, a constant); arithmetic and ufuncs only. Returns a tuple of three.
     """
     margin_u = np.abs(tau_f_u) - p[P_LIMIT]
     margin_v = np.abs(tau_f_v) - p[P_LIMIT + 1]
     margin_r = np.abs(tau_f_r) - p[P_LIMIT + 2]
     if thrusters:
         flag = p[P_THRUSTERS]
-        margin_u = select(flag, mixing_ratio(tau_f_u, tau_f_v, tau_f_r, p) - 1.0, margin_u)
+        margin_u = select(flag, mixing_ratio(tau_f_u, tau_f_v, tau_f_r, p, thrusters) - 1.0,
+                          margin_u)
         margin_v = select(flag, -1.0, margin_v)
         margin_r = select(flag, -1.0, margin_r)
     return margin_u, margin_v, margin_r
@@ -338,6 +343,26 @@ def has_thrusters(p) -> bool:
     return bool(np.any(p[P_THRUSTERS]))
 
 
+def thruster_slots(p) -> int:
+    """The thruster slots the physics evaluates for the packed parameters ``p``
+    (N_PARAMETERS, n): 0 if no scenario has thrusters, else the first of
+    :data:`~bluerov_cli.layout.THRUSTER_SLOTS` that holds every scenario's thrusters.
+
+    A constant of the compiled kernels (:func:`closed_loop_rates`' ``thrusters``): the slots
+    past a vehicle's thrusters are zero and add nothing to the force, only to the work, so a
+    batch of four-thruster vehicles evaluates four, not :data:`MAX_THRUSTERS`.
+    """
+    if not has_thrusters(p):
+        return 0
+    used = np.zeros(MAX_THRUSTERS, dtype=bool)
+    for start, per_slot in ((P_MIXING, 3), (P_CONFIGURATION, 3), (P_INV_FORWARD, 1),
+                            (P_INV_REVERSE, 1)):
+        block = p[start:start + per_slot * MAX_THRUSTERS].reshape(MAX_THRUSTERS, per_slot, -1)
+        used |= np.any(block != 0.0, axis=(1, 2))
+    needed = int(np.flatnonzero(used)[-1]) + 1 if used.any() else 0
+    return next(slots for slots in THRUSTER_SLOTS if slots >= needed)
+
+
 def has_fossen_form(p) -> bool:
     """Whether any scenario of the packed parameters ``p`` (N_PARAMETERS, n) has a vehicle of
     Fossen's general form."""
@@ -349,7 +374,8 @@ def vector_field(x, u, p, out):
 
     Parameters are those of :func:`closed_loop_rates`, as arrays; ``out`` is shaped like ``x``.
     """
-    for row, rate in enumerate(closed_loop_rates(x, u, p, has_fossen_form(p), has_thrusters(p))):
+    rates = closed_loop_rates(x, u, p, has_fossen_form(p), thruster_slots(p))
+    for row, rate in enumerate(rates):
         out[row] = rate
 
 

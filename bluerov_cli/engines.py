@@ -26,8 +26,8 @@ from bluerov_cli.dynamics import (
     BatchParameters,
     StepInputs,
     has_fossen_form,
-    has_thrusters,
     saturation_margins,
+    thruster_slots,
     vector_field,
 )
 from bluerov_cli.environment import NUMPY_CURRENT_KERNELS, CurrentKernels
@@ -63,9 +63,10 @@ class ClosedLoop(Backend):
     def __init__(self, params: BatchParameters, packed: np.ndarray | None = None):
         self.params = params
         self._packed = params.packed() if packed is None else packed
-        # The kind of batch, (Fossen's form, thrusters), once: the compiled kernels' key.
-        self._kind = (has_fossen_form(self._packed), has_thrusters(self._packed))
+        # The kind of batch, (Fossen's form, thruster slots), once: the compiled kernels' key.
+        self._kind = (has_fossen_form(self._packed), thruster_slots(self._packed))
         self._thrusters = self._kind[1]
+        self._last_columns = None  # (columns, their packed parameters), see _packed_columns
 
     def __call__(self, t, state, inputs: StepInputs, out=None):
         """Write ``dx/dt`` for every scenario into ``out`` and return it.
@@ -91,9 +92,16 @@ class ClosedLoop(Backend):
         return ClosedLoop(self.params.subset(columns), self._packed_columns(columns))
 
     def _packed_columns(self, columns) -> np.ndarray:
-        """The packed parameters of the scenarios ``columns`` (all for None), C-contiguous."""
-        return self._packed if columns is None else np.ascontiguousarray(
-            self._packed[:, columns])
+        """The packed parameters of the scenarios ``columns`` (all for None), C-contiguous; the
+        last subset is kept, since the kink search asks for the same columns several times."""
+        if columns is None:
+            return self._packed
+        columns = np.asarray(columns)
+        last = self._last_columns
+        if last is None or not np.array_equal(last[0], columns):
+            last = self._last_columns = (columns.copy(),
+                                         np.ascontiguousarray(self._packed[:, columns]))
+        return last[1]
 
     def saturation_margin(self, state, columns=None):
         """``|tau_f| - limit`` [N, N, N m], shape (3, n): its zero crossings are the kinks of the
@@ -102,7 +110,7 @@ class ClosedLoop(Backend):
         of the state's columns ``columns`` of the batch, None for all)."""
         if self._thrusters:
             return np.array(saturation_margins(*state[TAU_F], self._packed_columns(columns),
-                                               True))
+                                               self._thrusters))
         limits = self.params.thrust_limits
         if columns is not None:
             limits = limits[:, columns]
@@ -144,12 +152,11 @@ class CompiledClosedLoop(ClosedLoop):
         return out
 
     def step(self, t, x, u, h, out, stages: Stages | None = None):
-        """One compiled RK4 step of every column into ``out`` (the operations of the NumPy
-        step, stages kept per column); a step per column is taken by the NumPy step."""
-        if not np.isscalar(h):
-            return super().step(t, x, u, h, out, stages)
+        """One compiled RK4 step of every column into ``out``, of ``h`` or of a step per column
+        (the operations of the NumPy step, :meth:`Backend.step`; no ``stages`` needed)."""
         _check_apart(x, out)
-        self._kernels.rk4_step(x, u.packed, self._packed, float(h), out, self._kind)
+        h = float(h) if np.isscalar(h) else np.ascontiguousarray(h, dtype=float)
+        self._kernels.rk4_step(x, u.packed, self._packed, h, out, self._kind)
         return out
 
     def saturation_margin(self, state, columns=None):
@@ -159,7 +166,7 @@ class CompiledClosedLoop(ClosedLoop):
             return super().saturation_margin(state, columns)
         out = np.empty((TAU_F.stop - TAU_F.start, state.shape[1]))
         self._kernels.batch_margins(np.ascontiguousarray(state),
-                                    self._packed_columns(columns), out)
+                                    self._packed_columns(columns), self._thrusters, out)
         return out
 
     def runs(self, x, input_steps, h, side, work, first_step=0, book=None) -> int:

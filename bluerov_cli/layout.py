@@ -150,6 +150,11 @@ MAX_THRUSTERS = 6
 """Horizontal thrusters the simulation allocates to, at most (the parameter rows per thruster
 below); ArduSub's frames have four."""
 
+THRUSTER_SLOTS = (4, MAX_THRUSTERS)
+"""The thruster slots a batch's physics may evaluate, the smallest that holds its vehicles'
+thrusters (:func:`bluerov_cli.dynamics.thruster_slots`): four for ArduSub's horizontal frames,
+else all; the compiled engine has kernels for each."""
+
 PARAMETERS = Layout(
     _body("inverse_inertia", ("1/kg", "1/kg", "1/(kg m^2)"), "1 / (m + m_A) per axis"),
     _body("linear_damping", ("N s/m", "N s/m", "N m s/rad"), "d_lin per axis"),
