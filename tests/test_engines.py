@@ -186,6 +186,31 @@ def test_a_column_gives_the_same_bits_in_any_lane_of_a_batch(still_base_scenario
         assert np.array_equal(alone_rates[:, 0], batch_rates[:, k])
 
 
+def test_a_compiled_step_per_column_is_the_numpy_step_bit_for_bit(still_base_scenario):
+    """The kink search's sub-steps, a step per column, taken by the compiled kernel give the
+    bits of :meth:`bluerov_cli.integrate.Backend.step` (NumPy's RK4 arithmetic around the
+    compiled field), for a batch of the paper's vehicle and the Heavy, with its thrusters."""
+    from bluerov_cli.config import load_vehicle
+    from bluerov_cli.integrate import Backend
+    from bluerov_cli.shipped import CONFIGS
+
+    heavy = load_vehicle(CONFIGS / "vehicles" / "bluerov2-heavy.toml")
+    rng = np.random.default_rng(12)
+    n = 11
+    loop = closed_loop(batch_parameters([replace(still_base_scenario, vehicle=heavy)
+                                         if k % 3 else still_base_scenario for k in range(n)]),
+                       "numba")
+    state = rng.normal(size=(15, n)) * np.array([3, 3, 4, 1, 1, 1, 50, 50, 1, 20, 20, 1, 120,
+                                                 120, 30])[:, None]
+    inputs = StepInputs(rng.normal(size=n), rng.normal(size=n), 0.01 * rng.normal(size=(3, n)))
+    h = rng.uniform(0.0, 0.01, size=n)
+    compiled, by_numpy = np.empty_like(state), np.empty_like(state)
+    loop.step(0.0, state, inputs, h, compiled)
+    Backend.step(loop, 0.0, state, inputs, h, by_numpy)
+    assert np.array_equal(compiled, by_numpy)
+    assert not np.array_equal(compiled, loop.step(0.0, state, inputs, 0.01, by_numpy))
+
+
 def test_compiled_kernels_refuse_arrays_that_share_memory(still_base_scenario):
     field = closed_loop(batch_parameters([still_base_scenario] * 2), "numba")
     state = np.zeros((15, 2))

@@ -114,6 +114,26 @@ def test_unused_slots_and_more_thrusters_than_the_layout_holds():
         ThrusterLayout(HEAVY.thrusters.thrusters * 2)
 
 
+def test_the_slots_past_the_thrusters_change_no_bit():
+    """The physics evaluates the thruster slots of :func:`dynamics.thruster_slots` (four for
+    the Heavy's four thrusters, all for a layout of more, none without thrusters), and the
+    force and the switching function over those are those over every slot, bit for bit."""
+    from bluerov_cli.allocation import ThrusterLayout
+
+    six = replace(HEAVY, thrusters=ThrusterLayout(HEAVY.thrusters.thrusters
+                                                   + HEAVY.thrusters.thrusters[:2]))
+    assert dynamics.thruster_slots(packed_columns(HEAVY, 3)) == 4
+    assert dynamics.thruster_slots(packed_columns(six, 3)) == MAX_THRUSTERS
+    assert dynamics.thruster_slots(packed_columns(replace(HEAVY, thrusters=None), 3)) == 0
+    tau = demands(300, 8) * np.random.default_rng(9).uniform(0.0, 600.0, size=300)
+    p = packed_columns(HEAVY, tau.shape[1])
+    for used, every in ((dynamics.allocated_force(*tau, p, 4),
+                         dynamics.allocated_force(*tau, p, MAX_THRUSTERS)),
+                        (dynamics.saturation_margins(*tau, p, 4),
+                         dynamics.saturation_margins(*tau, p, MAX_THRUSTERS))):
+        np.testing.assert_array_equal(np.array(used), np.array(every))
+
+
 def test_switching_function_crosses_zero_where_the_mixing_starts_scaling():
     """``saturation_margins``' first row is mixing_ratio - 1: zero on the boundary of the
     mixing's reach (allocation.mixing_scale, computed apart), negative inside, positive
@@ -123,7 +143,8 @@ def test_switching_function_crosses_zero_where_the_mixing_starts_scaling():
     edge = d * np.array([layout.mixing_scale(column) for column in d.T])
     p = packed_columns(HEAVY, d.shape[1])
     for factor, sign in ((1.0, 0), (0.99, -1), (1.01, 1)):
-        margins = np.array(dynamics.saturation_margins(*(factor * edge), p, True))
+        margins = np.array(dynamics.saturation_margins(*(factor * edge), p,
+                                                       dynamics.thruster_slots(p)))
         if sign == 0:
             assert_allclose(margins[0], 0.0, atol=1e-13)
         else:
