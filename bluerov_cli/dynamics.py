@@ -25,7 +25,8 @@ Equations (DESIGN §2; paper Section 3 and 4.1):
 * propulsion ``tau_f' = w_f (tau_cmd - tau_f)``, applied ``tau = clip(tau_f, +-limit)``, or,
   for a vehicle with thrusters (:attr:`bluerov_cli.vehicle.Vehicle.thrusters`,
   :func:`allocated_force`), ``tau = B u`` with ArduSub's mixing ``u = K tau_f / s``, ``s`` the
-  largest ratio of a thrust to its forward or reverse limit, at least 1;
+  largest ratio of a thrust to its forward or reverse limit, at least 1: ``tau = tau_f / s``,
+  ``B K`` being the identity;
 * PID on the earth-frame error ``e = eta_d - eta_meas`` (heading error wrapped to (-pi, pi]),
   Simulink's 2-DOF form with set-point weights ``b``, ``c`` (:mod:`bluerov_cli.pid`), outputs
   rotated into the body frame: ``tau_cmd = R(psi)^T u``; back-calculation sees the clip's
@@ -49,7 +50,6 @@ from bluerov_cli.layout import (
     P_B,
     P_C,
     P_CLAMP,
-    P_CONFIGURATION,
     P_CROSS,
     P_D_LIN,
     P_D_QUAD,
@@ -237,20 +237,14 @@ def mixing_ratio(tau_u, tau_v, tau_r, p, slots=MAX_THRUSTERS):
 
 
 def allocated_force(tau_u, tau_v, tau_r, p, slots=MAX_THRUSTERS):
-    """``B u`` [N, N, N m] of ArduSub's mixing of the demand ``tau``: ``u = K tau / s`` with
-    ``s = max(1, mixing_ratio)``, so that no thrust exceeds its forward or reverse limit and,
-    ``B K`` being the identity, the force keeps the direction of the demand
-    (:meth:`bluerov_cli.allocation.ThrusterLayout.mix`, rule ``scale``); over the first
-    ``slots`` thruster slots, as :func:`mixing_ratio`."""
+    """The force [N, N, N m] of ArduSub's mixing of the demand ``tau``: ``B u`` with
+    ``u = K tau / s``, ``s = max(1, mixing_ratio)``, so that no thrust exceeds its forward or
+    reverse limit (:meth:`bluerov_cli.allocation.ThrusterLayout.mix`, rule ``scale``). ``B K``
+    is the identity (``K = F (B F)^-1``), so the force is ``tau / s``: the demand's direction
+    kept, computed so (three divisions, not the thrusts' sum, which equals it to round-off).
+    ``slots`` as for :func:`mixing_ratio`."""
     scale = larger(1.0, mixing_ratio(tau_u, tau_v, tau_r, p, slots))
-    force_u, force_v, force_r = 0.0 * tau_u, 0.0 * tau_v, 0.0 * tau_r
-    for i in range(slots):
-        thrust = thruster_command(i, tau_u, tau_v, tau_r, p) / scale
-        column = P_CONFIGURATION + 3 * i
-        force_u = force_u + p[column] * thrust
-        force_v = force_v + p[column + 1] * thrust
-        force_r = force_r + p[column + 2] * thrust
-    return force_u, force_v, force_r
+    return tau_u / scale, tau_v / scale, tau_r / scale
 
 
 def thruster_force(tau_f_u, tau_f_v, tau_f_r, p, clip_u, clip_v, clip_r, slots):
@@ -355,8 +349,7 @@ def thruster_slots(p) -> int:
     if not has_thrusters(p):
         return 0
     used = np.zeros(MAX_THRUSTERS, dtype=bool)
-    for start, per_slot in ((P_MIXING, 3), (P_CONFIGURATION, 3), (P_INV_FORWARD, 1),
-                            (P_INV_REVERSE, 1)):
+    for start, per_slot in ((P_MIXING, 3), (P_INV_FORWARD, 1), (P_INV_REVERSE, 1)):
         block = p[start:start + per_slot * MAX_THRUSTERS].reshape(MAX_THRUSTERS, per_slot, -1)
         used |= np.any(block != 0.0, axis=(1, 2))
     needed = int(np.flatnonzero(used)[-1]) + 1 if used.any() else 0
@@ -445,8 +438,8 @@ class BatchParameters:
         Off-diagonal ``D_L``: ``uv, ur, vu, vr, ru, rv``.
     thrusters : numpy.ndarray, shape (1, n)
         1 where the vehicle has thrusters in the loop, 0 for the per-axis clip.
-    mixing_matrix, configuration_matrix : numpy.ndarray, shape (3 MAX_THRUSTERS, n)
-        ``K`` and ``B`` thruster by thruster (``K``'s row, ``B``'s column), zero in unused slots.
+    mixing_matrix : numpy.ndarray, shape (3 MAX_THRUSTERS, n)
+        ``K`` thruster by thruster (its rows), zero in unused slots.
     inverse_forward_limits, inverse_reverse_limits : numpy.ndarray, shape (MAX_THRUSTERS, n)
         ``1 / forward_limit``, ``1 / reverse_limit`` [1/N], zero in unused slots.
     """
@@ -472,7 +465,6 @@ class BatchParameters:
     cross_damping: np.ndarray
     thrusters: np.ndarray
     mixing_matrix: np.ndarray
-    configuration_matrix: np.ndarray
     inverse_forward_limits: np.ndarray
     inverse_reverse_limits: np.ndarray
 
@@ -544,8 +536,8 @@ def vehicle_parameters(vehicles) -> dict:
     )
 
 
-THRUSTER_BLOCKS = ("thrusters", "mixing_matrix", "configuration_matrix",
-                   "inverse_forward_limits", "inverse_reverse_limits")
+THRUSTER_BLOCKS = ("thrusters", "mixing_matrix", "inverse_forward_limits",
+                   "inverse_reverse_limits")
 """The parameter blocks of the thrusters in the loop."""
 
 
@@ -554,14 +546,12 @@ def _thruster_terms(thrusters) -> dict:
     :class:`~bluerov_cli.allocation.ThrusterLayout` (zeros for None): the flag, ``K`` and ``B``
     thruster by thruster, the inverse limits; unused slots zero."""
     rows = {"thrusters": np.zeros(1), "mixing_matrix": np.zeros((MAX_THRUSTERS, 3)),
-            "configuration_matrix": np.zeros((MAX_THRUSTERS, 3)),
             "inverse_forward_limits": np.zeros(MAX_THRUSTERS),
             "inverse_reverse_limits": np.zeros(MAX_THRUSTERS)}
     if thrusters is not None:
         n = len(thrusters.thrusters)
         rows["thrusters"][0] = 1.0
         rows["mixing_matrix"][:n] = thrusters.mixing_matrix
-        rows["configuration_matrix"][:n] = thrusters.configuration_matrix.T
         rows["inverse_forward_limits"][:n] = 1.0 / thrusters.upper
         rows["inverse_reverse_limits"][:n] = -1.0 / thrusters.lower
     return {name: value.ravel() for name, value in rows.items()}

@@ -200,10 +200,6 @@ PARAMETERS = Layout(
           tuple(Row(f"mixing_{i + 1}_{axis}", unit) for i in range(MAX_THRUSTERS)
                 for axis, unit in (("surge", "-"), ("sway", "-"), ("yaw", "1/m"))),
           "K = F (B F)^-1, thruster by thruster: thrust per unit of demanded X, Y, N"),
-    Block("configuration_matrix",
-          tuple(Row(f"configuration_{i + 1}_{axis}", unit) for i in range(MAX_THRUSTERS)
-                for axis, unit in (("surge", "-"), ("sway", "-"), ("yaw", "m"))),
-          "B, thruster by thruster: X, Y, N per newton of thrust"),
     Block("inverse_forward_limits",
           tuple(Row(f"inverse_forward_limit_{i + 1}", "1/N") for i in range(MAX_THRUSTERS)),
           "1 / forward thrust limit per thruster"),
@@ -232,11 +228,11 @@ P_FOSSEN, P_INV_MASS, P_RIGID, P_ADDED, P_CROSS = (
     PARAMETERS[block].start
     for block in ("fossen_form", "inverse_mass_matrix", "rigid_body_coriolis",
                   "added_mass_coriolis", "cross_damping"))
-# Thrusters: a flag, K (three rows per thruster), B (three per thruster), 1/limits (one each).
-P_THRUSTERS, P_MIXING, P_CONFIGURATION, P_INV_FORWARD, P_INV_REVERSE = (
+# Thrusters: a flag, K (three rows per thruster), 1/limits (one each).
+P_THRUSTERS, P_MIXING, P_INV_FORWARD, P_INV_REVERSE = (
     PARAMETERS[block].start
-    for block in ("thrusters", "mixing_matrix", "configuration_matrix",
-                  "inverse_forward_limits", "inverse_reverse_limits"))
+    for block in ("thrusters", "mixing_matrix", "inverse_forward_limits",
+                  "inverse_reverse_limits"))
 N_PARAMETERS = len(PARAMETERS)
 
 RECORDED_SIGNALS = {row.name: i for i, row in enumerate(STATES.rows) if row.column is not None}
