@@ -7,9 +7,12 @@ Imports only rich (and the standard library) at the top, so that ``bluerov --hel
 from __future__ import annotations
 
 import multiprocessing
+import os
+import pickle
 import time
 from contextlib import contextmanager
 from datetime import timedelta
+from functools import partial
 from pathlib import Path
 from signal import SIGTERM
 
@@ -23,7 +26,13 @@ from rich.table import Table as RichTable
 from rich.text import Text
 
 from bluerov_cli import AXES
-from bluerov_cli.errors import BluerovError, ConfigError, StabilityError, Terminated
+from bluerov_cli.errors import (
+    BluerovError,
+    ConfigError,
+    SimulationError,
+    StabilityError,
+    Terminated,
+)
 
 console = Console(stderr=True)
 """Messages, progress and errors (stderr)."""
@@ -259,11 +268,15 @@ def bars(quiet: bool):
 
 @contextmanager
 def plot_worker():
-    """A process that imports matplotlib while the simulation runs, then draws.
+    """A process that imports matplotlib while the simulation runs, then draws, in two
+    processes once the tables are written.
 
-    The figures of a run cost about as much as the simulation; drawing them in a second process
-    (forked before the simulation starts) uses the second core. Without ``fork`` the figures
-    are drawn in this process. Yields ``submit(function, *args)`` returning a future.
+    The figures of a run cost more than the simulation; drawing them in a second process
+    (forked before the simulation starts) uses the second core, and once this process has
+    written the tables the figures are shared with a fork of that one (:func:`_draw_halves`).
+    Without ``fork`` the figures are drawn in this process. Yields ``submit(draw_figures,
+    folder, function, arguments)`` returning a future
+    (:func:`bluerov_cli.studies.common.draw_figures`; ``function`` takes ``share``).
     """
     if "fork" not in multiprocessing.get_all_start_methods():
         from bluerov_cli.studies.common import call_now  # lazy: the studies, for start-up time
@@ -275,7 +288,7 @@ def plot_worker():
     pool = forked_pool(1, initializer=_import_plots)  # dies with this process, kill -9 included
     pool.submit(int)  # start the worker now, so that its imports overlap the simulation
     try:
-        yield pool.submit
+        yield partial(pool.submit, _draw_halves)
     except BaseException:
         stop_pool(pool)
         raise
@@ -284,6 +297,49 @@ def plot_worker():
 
 def _import_plots():
     import bluerov_cli.plots  # noqa: F401  (in the worker only: matplotlib)
+
+
+def _draw_halves(draw_figures, folder, function, arguments) -> list:
+    """In the figures' process: ``draw_figures(folder, function, arguments)`` with the
+    figures shared between this process and a fork of it (``arguments["share"]`` ``(k, 2)``),
+    both of which have matplotlib loaded; the paths written (this process's share first).
+
+    The fork dies with this process; its error, if any, is raised here once this process's
+    share is drawn.
+    """
+    from bluerov_cli.sweep import die_with_parent  # lazy: loaded by the command by now
+
+    reader, writer = os.pipe()
+    child = os.fork()
+    if child == 0:  # the second share, then out without the parent's exit handlers
+        os.close(reader)
+        status = 1
+        try:
+            die_with_parent(os.getppid())
+            paths = draw_figures(folder, function, {**arguments, "share": (1, 2)})
+            outcome = pickle.dumps((None, paths))
+            status = 0
+        except BaseException as exc:  # noqa: BLE001 (any error is handed to the parent)
+            try:
+                outcome = pickle.dumps((exc, None))
+            except Exception:  # noqa: BLE001 (an error that does not pickle: its text)
+                outcome = pickle.dumps((SimulationError(f"drawing the figures: {exc}"), None))
+        with os.fdopen(writer, "wb") as pipe:
+            pipe.write(outcome)
+        os._exit(status)
+    os.close(writer)
+    try:
+        paths = draw_figures(folder, function, {**arguments, "share": (0, 2)})
+    finally:
+        with os.fdopen(reader, "rb") as pipe:
+            outcome = pipe.read()
+        os.waitpid(child, 0)
+    if not outcome:
+        raise SimulationError("the process drawing half of the figures stopped")
+    error, child_paths = pickle.loads(outcome)
+    if error is not None:
+        raise error
+    return paths + child_paths
 
 
 def done_line(what: str, started: float) -> None:

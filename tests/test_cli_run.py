@@ -1,5 +1,6 @@
 """``bluerov run`` and ``bluerov validate`` through typer's CliRunner."""
 
+import os
 import shutil
 from pathlib import Path
 
@@ -7,6 +8,7 @@ import pytest
 from conftest import ROOT
 from typer.testing import CliRunner
 
+from bluerov_cli import console
 from bluerov_cli.cli import app
 from bluerov_cli.studies.run import RunResult
 
@@ -251,3 +253,30 @@ def test_table_headers_keep_their_units_and_nothing_is_cut(tmp_path):
     header = result.output.split("┡")[0]
     assert "[s]" in header and "[%]" in header
     assert "…" not in result.output
+
+
+def _draw_share(folder, function, arguments):
+    """A stand-in for ``draw_figures``: writes the share's name; ``fail`` the shares that
+    raise."""
+    k, n = arguments["share"]
+    if k in arguments["fail"]:
+        raise ValueError(f"share {k} of {n} failed")
+    path = Path(folder) / f"{function}-{k}-of-{n}"
+    path.write_text(str(os.getpid()))
+    return [path]
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
+def test_the_figures_process_draws_half_in_a_fork_of_itself(tmp_path):
+    paths = console._draw_halves(_draw_share, tmp_path, "figures", {"fail": ()})
+    assert [path.name for path in paths] == ["figures-0-of-2", "figures-1-of-2"]
+    here, fork = (int(path.read_text()) for path in paths)
+    assert here == os.getpid() and fork != here
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
+@pytest.mark.parametrize("fail", [(0,), (1,)])
+def test_an_error_in_either_half_of_the_figures_is_raised(tmp_path, fail):
+    with pytest.raises(ValueError, match=f"share {fail[0]} of 2 failed"):
+        console._draw_halves(_draw_share, tmp_path, "figures", {"fail": fail})
+    assert not any(path.name.endswith(f"{fail[0]}-of-2") for path in tmp_path.iterdir())

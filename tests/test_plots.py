@@ -344,3 +344,31 @@ def test_linear_steps_start_at_the_step_and_their_marks_leave_the_curve_visible(
               & (points[:, 1] >= box.y0) & (points[:, 1] <= box.y1))
     assert not inside.any(), "the marks' box hides the response"
     plt.close(fig)
+
+
+def test_shares_split_costs_longest_first_each_to_the_least_loaded():
+    # Longest-processing-time first (Graham 1969): 0.31 alone, then 0.27 and 0.12 together.
+    assert parts.shares([0.31, 0.12, 0.27], 2) == [[0], [1, 2]]
+    assert parts.shares([0.31, 0.12, 0.27], 1) == [[0, 1, 2]]
+    assert parts.shares([5.0, 4.0, 3.0, 3.0, 3.0], 2) == [[0, 3], [1, 2, 4]]  # 8 | 10
+    assert parts.shares([1.0], 3) == [[0], [], []]
+
+
+@pytest.fixture(scope="module")
+def short_run(base_case):
+    from bluerov_cli.studies.common import with_options
+    from bluerov_cli.studies.run import RunStudy
+
+    return RunStudy(with_options(base_case, duration_s=20.0)).run().simulation
+
+
+def test_the_shares_of_the_run_figures_are_the_whole_figures_to_the_byte(tmp_path, short_run):
+    whole = plots.write_run_plots(tmp_path / "whole", short_run, title="base")
+    halves = [plots.write_run_plots(tmp_path / "halves", short_run, title="base",
+                                    share=(k, 2)) for k in range(2)]
+    assert [path.stem for path in whole] == ["positions", "track", "thrust"]
+    assert sorted(path.name for half in halves for path in half) == \
+        sorted(path.name for path in whole)
+    assert all(halves)  # each process has a figure to draw
+    for path in whole:
+        assert (tmp_path / "halves" / path.name).read_bytes() == path.read_bytes()

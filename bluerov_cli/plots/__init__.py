@@ -35,6 +35,7 @@ from bluerov_cli.plots.parts import (  # noqa: E402
     mark_legend,
     mark_step,
     new_axes,
+    shares,
     text_colour,
     time_grid,
     time_pair,
@@ -116,8 +117,8 @@ def plot_track(result, *, ax=None, title=None):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(loc="best", fontsize=8)
-    ax.set_title(title or f"{sc.name}: track")
-    fig.tight_layout()
+    ax.set_title(title or f"{sc.name}: track", y=1.0)  # at the top: see label_time_columns
+    fixed_margins(fig, left=0.8, right=0.15, top=0.35, bottom=0.45)
     return fig
 
 
@@ -208,19 +209,36 @@ def plot_thrusters(result, *, axes=None, title=None, transient_s=TRANSIENT_S):
     return finish_time_grid(fig, grid, title, transient_s)
 
 
-def write_run_plots(folder, result, *, title, figure_format="png") -> list:
+RUN_FIGURE_COSTS_S = {"positions": 0.31, "track": 0.12, "thrust": 0.27}
+"""About what drawing and saving each figure of ``bluerov run`` takes on the base case (PNG, a
+quiet machine) [s], for sharing them between processes; the thrusters' figure takes
+:data:`THRUSTER_ROW_COST_S` a row."""
+
+THRUSTER_ROW_COST_S = 0.05
+"""About what a row of the thrusters' figure takes to draw and save [s]."""
+
+
+def write_run_plots(folder, result, *, title, figure_format="png", share=(0, 1)) -> list:
     """The figures of ``bluerov run`` into ``folder``: positions, track and thrust, and for a
     vehicle with thrusters each thruster's thrust against its limits.
 
+    ``share`` ``(k, n)`` draws only the ``k``-th of ``n`` shares of about equal cost
+    (:func:`~bluerov_cli.plots.parts.shares`), for drawing them in ``n`` processes at once.
     Returns the paths written.
     """
-    figures = {
-        "positions": plot_positions(result, title=f"{title}: position and heading"),
-        "track": plot_track(result, title=f"{title}: track"),
-        "thrust": plot_thrust(result, title=f"{title}: thrust, command and applied")}
-    if result.scenarios[0].vehicle.thrusters is not None:
-        figures["thrusters"] = plot_thrusters(result, title=f"{title}: thrusters")
-    return write_all(folder, figures.items(), figure_format)
+    draw = {
+        "positions": lambda: plot_positions(result, title=f"{title}: position and heading"),
+        "track": lambda: plot_track(result, title=f"{title}: track"),
+        "thrust": lambda: plot_thrust(result, title=f"{title}: thrust, command and applied")}
+    costs = dict(RUN_FIGURE_COSTS_S)
+    thrusters = result.scenarios[0].vehicle.thrusters
+    if thrusters is not None:
+        draw["thrusters"] = lambda: plot_thrusters(result, title=f"{title}: thrusters")
+        costs["thrusters"] = THRUSTER_ROW_COST_S * len(thrusters.thrusters)
+    stems = list(draw)
+    chosen = [stems[k] for k in shares([costs[stem] for stem in stems], share[1])[share[0]]]
+    # One figure at a time: each is drawn once the one before is saved and closed.
+    return write_all(folder, ((stem, draw[stem]()) for stem in chosen), figure_format)
 
 
 AXIS_TITLES = {"surge": "surge (x)", "sway": "sway (y)", "yaw": "yaw (heading)"}

@@ -121,8 +121,11 @@ def extremes_kept(values, max_points: int) -> np.ndarray:
 
 
 def label_time_columns(grid, transient_s):
-    grid[0, 0].set_title(f"first {transient_s:g} s", fontsize=9)
-    grid[0, 1].set_title("whole record", fontsize=9)
+    # At the axes' top (y=1), where they are drawn anyway: matplotlib's automatic placement
+    # measures every tick label of the axes at each draw to keep clear of ticks on top,
+    # which these axes do not have.
+    grid[0, 0].set_title(f"first {transient_s:g} s", fontsize=9, y=1.0)
+    grid[0, 1].set_title("whole record", fontsize=9, y=1.0)
     for ax in grid[-1]:
         ax.set_xlabel("time [s]")
 
@@ -258,6 +261,18 @@ def write_all(folder, figures, figure_format: str) -> list:
         save(fig, folder / f"{stem}.{figure_format}")
         paths.append(folder / f"{stem}.{figure_format}")
     return paths
+
+
+def shares(costs, n: int) -> list[list[int]]:
+    """Indices of ``costs`` split into ``n`` shares of about equal total cost, for drawing
+    figures in ``n`` processes: the costliest first, each to the share with the least so far
+    (longest-processing-time first); each share's indices in their order in ``costs``."""
+    totals, split = [0.0] * n, [[] for _ in range(n)]
+    for k in sorted(range(len(costs)), key=lambda k: -costs[k]):
+        least = totals.index(min(totals))
+        totals[least] += costs[k]
+        split[least].append(k)
+    return [sorted(indices) for indices in split]
 
 
 CONSTANT_SHARE = 1e-4
