@@ -9,6 +9,7 @@ Exit codes: 0 success, 1 the run failed, 2 bad input (nothing written), 130 Ctrl
 
 from __future__ import annotations
 
+import gc
 import json
 import shlex
 import signal
@@ -374,6 +375,11 @@ def main():
     except Terminated:
         console.print("terminated")
         sys.exit(128 + signal.SIGTERM)
+    finally:
+        # The process ends next: leave what it holds to the system rather than to the
+        # interpreter's last collection, which walks numba's and pandas' objects (about 0.2 s
+        # of the 2 s of a `bluerov run`).
+        gc.freeze()
 
 
 @app.command()

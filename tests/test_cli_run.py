@@ -280,3 +280,18 @@ def test_an_error_in_either_half_of_the_figures_is_raised(tmp_path, fail):
     with pytest.raises(ValueError, match=f"share {fail[0]} of 2 failed"):
         console._draw_halves(_draw_share, tmp_path, "figures", {"fail": fail})
     assert not any(path.name.endswith(f"{fail[0]}-of-2") for path in tmp_path.iterdir())
+
+
+def test_the_entry_point_leaves_its_objects_to_the_system_at_exit(monkeypatch):
+    import gc
+
+    from bluerov_cli import cli
+
+    monkeypatch.setattr(cli, "app", lambda: None)
+    monkeypatch.setattr(cli.signal, "signal", lambda *args: None)  # not this process's SIGTERM
+    assert gc.get_freeze_count() == 0
+    try:
+        cli.main()
+        assert gc.get_freeze_count() > 0  # the interpreter's last collection skips them
+    finally:
+        gc.unfreeze()
