@@ -356,6 +356,10 @@ def validate(
         raise typer.Exit(2)
 
 
+COLLECTOR_THRESHOLDS = (50_000, 20, 10)
+"""The cyclic garbage collector's thresholds of the ``bluerov`` process (``gc.set_threshold``)."""
+
+
 def _terminate(signum, frame):
     raise Terminated(signum)
 
@@ -367,6 +371,10 @@ def main():
     removed on the way out as for Ctrl-C; exit codes 130 (SIGINT) and 143 (SIGTERM).
     """
     signal.signal(signal.SIGTERM, _terminate)
+    # Start-up time: the imports make about a million objects that live as long as the
+    # process, which the collector's default thresholds (700, 10, 10) scan again and again
+    # (0.1-0.2 s of a `bluerov run`); cycles are still collected, in larger batches.
+    gc.set_threshold(*COLLECTOR_THRESHOLDS)
     try:
         app()
     except KeyboardInterrupt:

@@ -6,6 +6,7 @@ Imports only rich (and the standard library) at the top, so that ``bluerov --hel
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import pickle
@@ -285,6 +286,9 @@ def plot_worker():
         return
     from bluerov_cli.sweep import forked_pool, stop_pool  # lazy: the numerics, loaded by now
 
+    # What is loaded by now outlives the figures: the collector leaves it out of its scans
+    # while they are drawn, here and in the fork (whose memory pages it then leaves shared).
+    gc.freeze()
     pool = forked_pool(1, initializer=_import_plots)  # dies with this process, kill -9 included
     pool.submit(int)  # start the worker now, so that its imports overlap the simulation
     try:
@@ -292,6 +296,8 @@ def plot_worker():
     except BaseException:
         stop_pool(pool)
         raise
+    finally:
+        gc.unfreeze()
     pool.shutdown(wait=True, cancel_futures=True)
 
 

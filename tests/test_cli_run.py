@@ -290,8 +290,20 @@ def test_the_entry_point_leaves_its_objects_to_the_system_at_exit(monkeypatch):
     monkeypatch.setattr(cli, "app", lambda: None)
     monkeypatch.setattr(cli.signal, "signal", lambda *args: None)  # not this process's SIGTERM
     assert gc.get_freeze_count() == 0
+    thresholds = gc.get_threshold()
     try:
         cli.main()
         assert gc.get_freeze_count() > 0  # the interpreter's last collection skips them
+        assert gc.get_threshold() == cli.COLLECTOR_THRESHOLDS
     finally:
         gc.unfreeze()
+        gc.set_threshold(*thresholds)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="the figures' process needs fork")
+def test_the_figures_process_leaves_the_collector_as_it_was():
+    import gc
+
+    with console.plot_worker():
+        assert gc.get_freeze_count() > 0  # while the figures are drawn
+    assert gc.get_freeze_count() == 0
