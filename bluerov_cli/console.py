@@ -305,10 +305,10 @@ def _import_plots():
     import bluerov_cli.plots  # noqa: F401  (in the worker only: matplotlib)
 
 
-def _draw_halves(draw_figures, folder, function, arguments) -> list:
+def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
     """In the figures' process: ``draw_figures(folder, function, arguments)`` with the
     figures shared between this process and a fork of it (``arguments["share"]`` ``(k, 2)``),
-    both of which have matplotlib loaded; the paths written (this process's share first).
+    both of which have matplotlib loaded; what each returned (this process's share first).
 
     The fork dies with this process; its error, if any, is raised here once this process's
     share is drawn.
@@ -345,7 +345,7 @@ def _draw_halves(draw_figures, folder, function, arguments) -> list:
     error, child_paths = pickle.loads(outcome)
     if error is not None:
         raise error
-    return paths + child_paths
+    return paths, child_paths
 
 
 def done_line(what: str, started: float) -> None:

@@ -268,9 +268,9 @@ def _draw_share(folder, function, arguments):
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
 def test_the_figures_process_draws_half_in_a_fork_of_itself(tmp_path):
-    paths = console._draw_halves(_draw_share, tmp_path, "figures", {"fail": ()})
-    assert [path.name for path in paths] == ["figures-0-of-2", "figures-1-of-2"]
-    here, fork = (int(path.read_text()) for path in paths)
+    (first,), (second,) = console._draw_halves(_draw_share, tmp_path, "figures", {"fail": ()})
+    assert [first.name, second.name] == ["figures-0-of-2", "figures-1-of-2"]
+    here, fork = (int(path.read_text()) for path in (first, second))
     assert here == os.getpid() and fork != here
 
 
