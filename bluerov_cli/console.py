@@ -289,16 +289,17 @@ def plot_worker():
     # What is loaded by now outlives the figures: the collector leaves it out of its scans
     # while they are drawn, here and in the fork (whose memory pages it then leaves shared).
     gc.freeze()
-    pool = forked_pool(1, initializer=_import_plots)  # dies with this process, kill -9 included
-    pool.submit(int)  # start the worker now, so that its imports overlap the simulation
     try:
-        yield partial(pool.submit, _draw_halves)
-    except BaseException:
-        stop_pool(pool)
-        raise
+        pool = forked_pool(1, initializer=_import_plots)  # dies with this process, kill -9 too
+        pool.submit(int)  # start the worker now, so that its imports overlap the simulation
+        try:
+            yield partial(pool.submit, _draw_halves)
+        except BaseException:
+            stop_pool(pool)
+            raise
+        pool.shutdown(wait=True, cancel_futures=True)
     finally:
         gc.unfreeze()
-    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _import_plots():
@@ -315,13 +316,14 @@ def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
     """
     from bluerov_cli.sweep import die_with_parent  # lazy: loaded by the command by now
 
+    parent = os.getpid()
     reader, writer = os.pipe()
     child = os.fork()
     if child == 0:  # the second share, then out without the parent's exit handlers
         os.close(reader)
         status = 1
         try:
-            die_with_parent(os.getppid())
+            die_with_parent(parent)
             paths = draw_figures(folder, function, {**arguments, "share": (1, 2)})
             outcome = pickle.dumps((None, paths))
             status = 0
