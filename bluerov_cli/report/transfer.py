@@ -34,7 +34,14 @@ from bluerov_cli.report.findings import (
     tally,
     tally_verdict,
 )
-from bluerov_cli.report.formatting import RMS_WORDS, _f, _paired_cell, _q, _share
+from bluerov_cli.report.formatting import (
+    LARGEST_SHARE,
+    RMS_WORDS,
+    _f,
+    _paired_cell,
+    _q,
+    _share,
+)
 from bluerov_cli.report.inputs import DEFAULT_BASE_CASE, Context, SweepData
 from bluerov_cli.report.prose import say
 from bluerov_cli.statistics import BETTER, CONFIDENCE, SAME, WORSE
@@ -319,7 +326,8 @@ def _vehicle_differences(doc, sweep, cases, paper, capabilities) -> None:
             evidence=(f"{sweep.source.name}/metrics.csv",))
     if rows:
         doc.sub("Station keeping against the paper's model at the same current")
-        doc.add(say_transfer("vehicle_intro", paper=paper, similar=_share(SIMILAR)))
+        doc.add(say_transfer("vehicle_intro", paper=paper, similar=_share(SIMILAR),
+                             largest=_share(LARGEST_SHARE)))
         doc.table(["vehicle", "case", "gains", "p95 radius", "RMS surge", "RMS sway",
                    "RMS yaw"], rows)
 
