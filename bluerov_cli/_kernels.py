@@ -26,7 +26,7 @@ from numba.core.compiler_machinery import FunctionPass, register_pass
 from numba.core.typed_passes import NopythonTypeInference
 from numba.extending import overload, register_jitable
 
-from bluerov_cli import dynamics, environment, layout, pid
+from bluerov_cli import dynamics, environment, layout, normals, pid
 from bluerov_cli.layout import I_CURRENT_X, I_CURRENT_Y, N_INPUTS, N_PARAMETERS, N_STATES, TAU_F
 
 TAU_F0, N_THRUSTS = TAU_F.start, TAU_F.stop - TAU_F.start
@@ -36,7 +36,7 @@ TAU_F0, N_THRUSTS = TAU_F.start, TAU_F.stop - TAU_F.start
 # is a closure over a digest of their sources, and a closure's values are part of its cache key,
 # so an edit there compiles the kernels afresh rather than loading stale ones.
 SOURCES_DIGEST = hashlib.sha256(b"".join(
-    Path(module.__file__).read_bytes() for module in (layout, dynamics, pid, environment)
+    Path(module.__file__).read_bytes() for module in (layout, dynamics, pid, environment, normals)
 )).hexdigest()
 
 
@@ -80,11 +80,8 @@ class NoAliasCompiler(CompilerBase):
 PIO2_1 = 1.57079632673412561417e+00
 PIO2_2 = 6.07710050630396597660e-11
 PIO2_3 = 2.02226624871116645580e-21
-# Minimax polynomials of sin and cos on [-pi/4, pi/4] (fdlibm k_sin.c and k_cos.c).
-S1, S2, S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
-S4, S5, S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
-C1, C2, C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
-C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+
+register_jitable(inline="always")(normals.reduced_cos_sin)
 
 
 @register_jitable(inline="always")
@@ -98,12 +95,7 @@ def cos_sin(angle):
     """
     n = np.rint(angle * (2.0 / math.pi))
     r = ((angle - n * PIO2_1) - n * PIO2_2) - n * PIO2_3
-    z = r * r
-    sin_r = r + (z * r) * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))))
-    half_z = 0.5 * z
-    w = 1.0 - half_z
-    cos_r = w + (((1.0 - w) - half_z)
-                 + z * (z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))))))
+    cos_r, sin_r = normals.reduced_cos_sin(r)  # fdlibm's polynomials, as the normals use them
     quadrant = n - 4.0 * np.floor(n * 0.25)  # exact: 0, 1, 2 or 3
     if quadrant == 0.0:
         return cos_r, sin_r

@@ -79,8 +79,9 @@ def _float_bits(x):
     return lambda x: _float_to_bits(x)
 
 
+# normals.reduced_cos_sin is registered by bluerov_cli._kernels, whose cos_sin shares it.
 for _function in (normals.mulhilo, normals.philox_round, normals.philox4x64, normals.step_words,
-                  normals.log_unit, normals.reduced_cos_sin, normals.box_muller):
+                  normals.log_unit, normals.box_muller):
     register_jitable(_function)
 current_normals = njit(forceinline=True)(normals.current_normals)
 noise_normals = njit(forceinline=True)(normals.noise_normals)
