@@ -651,10 +651,11 @@ def test_a_paired_difference_is_worded_with_its_interval():
     assert _paired_cell(comparison, 0.1) == "-12 % (-20 % to -4 %) better"
     # Without a finite reference mean the cell keeps the metric's unit.
     assert _paired_cell(comparison, 0.0, "m") == "-0.012 m (-0.02 m to -0.004 m) better"
-    # Nor where a share would pass +-1000 % (here +1200 % to +2000 %).
+    # Nor, where asked, where a share would pass a bound (+1200 % to +2000 % beyond 1000 %).
     worse = PairedComparison(0.016, 0.012, 0.02, 0.95, 32, 0, "worse")
-    assert _paired_cell(worse, 0.001, "m") == "0.016 m (0.012 m to 0.02 m) worse"
-    assert _paired_cell(worse, 0.01, "m") == "+160 % (+120 % to +200 %) worse"
+    assert _paired_cell(worse, 0.001, "m", 10.0) == "0.016 m (0.012 m to 0.02 m) worse"
+    assert _paired_cell(worse, 0.001, "m") == "+1600 % (+1200 % to +2000 %) worse"
+    assert _paired_cell(worse, 0.01, "m", 10.0) == "+160 % (+120 % to +200 %) worse"
     same = PairedComparison(0.0, 0.0, 0.0, 0.95, 32, 0, "same")
     assert _paired_cell(same, 1.0) == "identical runs: same"
 

@@ -123,14 +123,14 @@ LARGEST_SHARE = 10.0
 """Beyond +-1000 % of the reference's mean, a share says less than the difference itself."""
 
 
-def _paired_cell(comparison, reference, unit: str = "") -> str:
+def _paired_cell(comparison, reference, unit: str = "", largest_share: float = math.inf) -> str:
     """A paired comparison for a table cell: the mean difference and its interval as shares of
     the reference's mean ``reference`` (in ``unit`` where that mean is 0 or not finite, or a
-    share would exceed :data:`LARGEST_SHARE`), and the verdict."""
+    share would exceed ``largest_share``, e.g. :data:`LARGEST_SHARE`), and the verdict."""
     shares = relative_interval(comparison, reference)
     if comparison.verdict == SAME:
         return say("findings", "identical")
-    if all(math.isfinite(v) and abs(v) <= LARGEST_SHARE for v in shares):
+    if all(math.isfinite(v) and abs(v) <= largest_share for v in shares):
         mean, low, high = (_pct(v) for v in shares)
     else:
         mean, low, high = (_q(v, unit) if unit else _f(v)

@@ -313,7 +313,8 @@ def _vehicle_differences(doc, sweep, cases, paper, capabilities) -> None:
                 alike = similarity(comparison, mean)
                 pro += comparison.verdict in (BETTER, SAME) or alike == "similar"
                 contra += comparison.verdict == WORSE and alike == "different"
-                cells.append(_paired_cell(comparison, mean, BY_COLUMN[metric].unit(axis)))
+                cells.append(_paired_cell(comparison, mean, BY_COLUMN[metric].unit(axis),
+                                          LARGEST_SHARE))
             rows.append(cells)
         doc.find("Transfer", "verification", say_transfer(
             "vehicle_finding", vehicle=case.vehicle, paper=paper, case=case.name,
