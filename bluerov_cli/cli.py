@@ -43,7 +43,7 @@ from bluerov_cli.console import (
     resumable,
     sweep_done_line,
 )
-from bluerov_cli.errors import BluerovError, Terminated
+from bluerov_cli.errors import BluerovError, Terminated, terminate
 from bluerov_cli.studies import (
     SCHEDULER_TIMEOUT_S,
     SENSITIVITY_ALPHA,
@@ -361,7 +361,7 @@ COLLECTOR_THRESHOLDS = (50_000, 20, 10)
 
 
 def _terminate(signum, frame):
-    raise Terminated(signum)
+    raise terminate(signum)
 
 
 def main():

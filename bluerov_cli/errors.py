@@ -56,3 +56,24 @@ class Terminated(BaseException):
     def __init__(self, signum):
         self.signum = signum
         super().__init__(f"terminated by signal {signum}")
+
+
+_termination_signals: list[int] = []
+"""The signals :func:`terminate` was called for in this process."""
+
+
+def terminate(signum: int) -> Terminated:
+    """The :class:`Terminated` to raise for ``signum``, remembered for
+    :func:`raise_if_terminated`.
+
+    Code that runs while the signal is handled (a finaliser, a library's catch-all) may swallow
+    the exception; what was noted here still stops results from being committed.
+    """
+    _termination_signals.append(signum)
+    return Terminated(signum)
+
+
+def raise_if_terminated() -> None:
+    """Raise :class:`Terminated` if :func:`terminate` was called, though nothing raised it on."""
+    if _termination_signals:
+        raise Terminated(_termination_signals[0])

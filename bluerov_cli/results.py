@@ -33,7 +33,7 @@ from bluerov_cli.config import dump_toml
 from bluerov_cli.dynamics import thruster_thrusts
 from bluerov_cli.engines import ENGINE
 from bluerov_cli.environment import STREAM_VERSION
-from bluerov_cli.errors import BluerovError
+from bluerov_cli.errors import BluerovError, raise_if_terminated
 from bluerov_cli.layout import (
     CSV_DEGREES,
     STATES,
@@ -331,6 +331,7 @@ def staged_folder(final, *, exchange: bool = True):
         if final.exists():
             check_replaceable(final)  # again: a user may have added a file meanwhile
             locks.append(lock_folder(final))
+        raise_if_terminated()  # a SIGTERM whose exception was swallowed on the way: no commit
         (staging / STAGING_MARK).unlink()
         file_operation()
     except BaseException:

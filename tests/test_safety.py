@@ -311,6 +311,22 @@ def test_staging_is_removed_when_sigterm_arrives_while_writing(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_swallowed_sigterm_still_stops_the_commit(tmp_path, monkeypatch):
+    # SIGTERM's exception raised inside code that discards it (a finaliser, a catch-all): the
+    # run goes on, but its results are not committed.
+    from bluerov_cli import errors
+
+    monkeypatch.setattr(errors, "_termination_signals", [])
+    final = tmp_path / "res"
+    with pytest.raises(errors.Terminated), results.staged_folder(final) as staging:
+        (staging / "metrics.csv").write_text("whole")
+        try:
+            raise errors.terminate(signal.SIGTERM)
+        except errors.Terminated:
+            pass  # swallowed
+    assert list(tmp_path.iterdir()) == []
+
+
 # Bad input: exit 2, one line, nothing written ------------------------------------------
 
 SHIPPED = {"case": "cases/1-30-0.1-fx-lv1.toml", "gains": "gains/paper-balanced.toml",
