@@ -57,6 +57,16 @@ def compiled_allocated_force():
     return force
 
 
+def allocated_force(engine, tau, p):
+    """``dynamics.allocated_force`` of the demands ``tau`` (3, n) with the packed parameters
+    ``p``, on the NumPy arrays or by the compiled loop."""
+    if engine == "numpy":
+        return np.array(dynamics.allocated_force(*tau, p))
+    force = np.empty_like(tau)
+    compiled_allocated_force()(tau, p, force)
+    return force
+
+
 @pytest.mark.parametrize("engine", ["numpy", "numba"])
 def test_demands_inside_the_mixings_reach_are_reproduced(engine):
     """Inside the set the mixing reaches unscaled, B K tau = tau to 1e-9 N, and the force
@@ -67,11 +77,7 @@ def test_demands_inside_the_mixings_reach_are_reproduced(engine):
         np.random.default_rng(2).uniform(0.0, 0.999, size=500)
     assert np.all(mixing_ratio_of(layout, tau) < 1.0)
     p = packed_columns(VECTORED, tau.shape[1])
-    if engine == "numpy":
-        force = np.array(dynamics.allocated_force(*tau, p))
-    else:
-        force = np.empty_like(tau)
-        compiled_allocated_force()(tau, p, force)
+    force = allocated_force(engine, tau, p)
     assert_allclose(force, tau, rtol=0, atol=1e-9)
     assert_allclose(force, layout.mix(tau).achieved, rtol=0, atol=1e-12)
 
@@ -87,11 +93,7 @@ def test_demands_outside_keep_their_direction(engine, vehicle):
     ratio = mixing_ratio_of(layout, tau)
     assert np.all(ratio > 1.0)
     p = packed_columns(vehicle, tau.shape[1])
-    if engine == "numpy":
-        force = np.array(dynamics.allocated_force(*tau, p))
-    else:
-        force = np.empty_like(tau)
-        compiled_allocated_force()(tau, p, force)
+    force = allocated_force(engine, tau, p)
     assert_allclose(force * ratio, tau, rtol=1e-12, atol=1e-9)
     assert_allclose(force, layout.mix(tau).achieved, rtol=1e-12, atol=1e-12)
     thrust = dynamics.thruster_thrusts(vehicle, tau)
