@@ -91,13 +91,11 @@ def test_a_chunk_in_a_worker_writes_its_progress_where_the_parent_reads_it(items
     assert list(shared) == [0.0, len(items)]
 
 
-@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="fork")
-def test_the_pool_reports_chunks_still_running(monkeypatch):
-    """Each fake chunk reports half its scenarios, then waits until the parent has been told
-    so (no timing involved: it would wait forever otherwise, and fail at the timeout)."""
-    context = multiprocessing.get_context("fork")
-    seen = {i: context.Event() for i in range(2)}
-
+def chunks_seen_halfway(monkeypatch, seen):
+    """Fake chunks of four scenarios (chunk ``i``'s items all ``i``) that report half their
+    scenarios done, then wait until the parent has been told so: ``seen[i]`` (an event), set by
+    the returned ``report`` when chunk ``i`` reports 2. Returns ``(store, report, stored,
+    reported)``: the callbacks for the runner and what they collect."""
     def run_chunk(items, progress=None):
         chunk = items[0]
         progress(len(items) / 2)
@@ -112,8 +110,17 @@ def test_the_pool_reports_chunks_still_running(monkeypatch):
         if done == 2.0:
             seen[i].set()
 
-    chunks._run_pool(2, {0: [0] * 4, 1: [1] * 4}, lambda i, result: stored.update({i: result}),
-                     report)
+    return (lambda i, result: stored.update({i: result})), report, stored, reported
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="fork")
+def test_the_pool_reports_chunks_still_running(monkeypatch):
+    """Each fake chunk reports half its scenarios, then waits until the parent has been told
+    so (no timing involved: it would wait forever otherwise, and fail at the timeout)."""
+    context = multiprocessing.get_context("fork")
+    store, report, stored, reported = chunks_seen_halfway(
+        monkeypatch, {i: context.Event() for i in range(2)})
+    chunks._run_pool(2, {0: [0] * 4, 1: [1] * 4}, store, report)
     assert stored == {0: ("metrics 0", None), 1: ("metrics 1", None)}
     assert {(0, 2.0), (1, 2.0)} <= set(reported)
 
@@ -135,27 +142,12 @@ def test_dask_reports_chunks_still_running(monkeypatch):
     scenarios as a worker event, then waits until the parent has been told so (it would wait
     forever otherwise, and fail at the timeout: no timing involved)."""
     distributed = pytest.importorskip("dask.distributed")
-    seen = {i: threading.Event() for i in range(2)}
-
-    def run_chunk(items, progress=None):
-        chunk = items[0]
-        progress(len(items) / 2)
-        assert seen[chunk].wait(timeout=120), "the parent never saw the chunk's progress"
-        return f"metrics {chunk}", None
-
-    monkeypatch.setattr(chunks, "run_chunk", run_chunk)
-    reported, stored = [], {}
-
-    def report(i, done):
-        reported.append((i, done))
-        if done == 2.0:
-            seen[i].set()
-
+    store, report, stored, reported = chunks_seen_halfway(
+        monkeypatch, {i: threading.Event() for i in range(2)})
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        chunks._run_dask(client, {0: [0] * 4, 1: [1] * 4},
-                         lambda i, result: stored.update({i: result}), report)
+        chunks._run_dask(client, {0: [0] * 4, 1: [1] * 4}, store, report)
     assert stored == {0: ("metrics 0", None), 1: ("metrics 1", None)}
     assert {(0, 2.0), (1, 2.0)} <= set(reported)
     assert all(done <= 4 for _, done in reported)
