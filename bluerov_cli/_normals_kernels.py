@@ -80,11 +80,41 @@ def _float_bits(x):
 
 
 # normals.reduced_cos_sin is registered by bluerov_cli._kernels, whose cos_sin shares it.
-for _function in (normals.mulhilo, normals.philox_round, normals.philox4x64, normals.step_words,
-                  normals.log_unit, normals.box_muller):
+for _function in (normals.philox_round, normals.philox4x32, normals.block_words,
+                  normals.log_unit, normals.box_muller, normals._pick, normals._odd_mask,
+                  normals.noise_position_normals, normals.noise_yaw_normals):
     register_jitable(_function)
 current_normals = njit(forceinline=True)(normals.current_normals)
+current_normals_of_two_steps = njit(forceinline=True)(normals.current_normals_of_two_steps)
 noise_normals = njit(forceinline=True)(normals.noise_normals)
+noise_position_normals = njit(forceinline=True)(normals.noise_position_normals)
+noise_yaw_normals = njit(forceinline=True)(normals.noise_yaw_normals)
+
+
+@njit(forceinline=True)
+def _pairs_of_steps(first_step, n_steps):
+    """``(lead, end)``: the window's rows from ``lead`` (1 when its first step is odd, the
+    second of a pair) to ``end`` are whole pairs of steps (even, odd); a row at ``end`` is an
+    even step whose pair is the next window's."""
+    lead = first_step % 2 if n_steps > 0 else 0
+    return lead, lead + (n_steps - lead) // 2 * 2
+
+
+@njit(forceinline=True, error_model="numpy")
+def _current_innovations_of_step(keys, step, scale, innovation, j):
+    for k in range(keys.shape[1]):
+        speed, direction = current_normals(keys[0, k], keys[1, k], np.uint64(step))
+        innovation[j, 0, k] = speed * scale[0, k]
+        innovation[j, 1, k] = direction * scale[1, k]
+
+
+@njit(forceinline=True, error_model="numpy")
+def _measurement_noise_of_step(keys, step, sigma, packed, j):
+    for k in range(keys.shape[1]):
+        x, y, yaw = noise_normals(keys[0, k], keys[1, k], np.uint64(step))
+        packed[j, I_NOISE, k] = x * sigma[0, k] + 0.0
+        packed[j, I_NOISE + 1, k] = y * sigma[1, k] + 0.0
+        packed[j, I_NOISE + 2, k] = yaw * sigma[2, k] + 0.0
 
 
 def _current_innovations(sources):
@@ -94,12 +124,20 @@ def _current_innovations(sources):
         ``first_step + j`` of the stream ``keys[:, k]``, for every row of ``innovation``
         (m, 2, n); no two of the arrays may share memory."""
         sources  # noqa: B018  (the key of its cache)
-        for j in range(innovation.shape[0]):
-            step = np.uint64(first_step + j)
+        lead, end = _pairs_of_steps(first_step, innovation.shape[0])
+        if lead:
+            _current_innovations_of_step(keys, first_step, scale, innovation, 0)
+        for j in range(lead, end, 2):
+            block = np.uint64((first_step + j) // 2)
             for k in range(keys.shape[1]):
-                speed, direction = current_normals(keys[0, k], keys[1, k], step)
-                innovation[j, 0, k] = speed * scale[0, k]
-                innovation[j, 1, k] = direction * scale[1, k]
+                speed_even, direction_even, speed_odd, direction_odd = \
+                    current_normals_of_two_steps(keys[0, k], keys[1, k], block)
+                innovation[j, 0, k] = speed_even * scale[0, k]
+                innovation[j, 1, k] = direction_even * scale[1, k]
+                innovation[j + 1, 0, k] = speed_odd * scale[0, k]
+                innovation[j + 1, 1, k] = direction_odd * scale[1, k]
+        if end < innovation.shape[0]:
+            _current_innovations_of_step(keys, first_step + end, scale, innovation, end)
 
     return current_innovations
 
@@ -111,13 +149,24 @@ def _measurement_noise(sources):
         step ``first_step + j`` of the stream ``keys[:, k]``, for every step of ``packed``
         (m, N_INPUTS, n); no two of the arrays may share memory."""
         sources  # noqa: B018  (the key of its cache)
-        for j in range(packed.shape[0]):
-            step = np.uint64(first_step + j)
-            for k in range(keys.shape[1]):
-                x, y, yaw = noise_normals(keys[0, k], keys[1, k], step)
+        lead, end = _pairs_of_steps(first_step, packed.shape[0])
+        if lead:
+            _measurement_noise_of_step(keys, first_step, sigma, packed, 0)
+        for j in range(lead, end, 2):
+            even = np.uint64(first_step + j)
+            for k in range(keys.shape[1]):  # the even step's block: its x, y, both yaws
+                x, y = noise_position_normals(keys[0, k], keys[1, k], even)
+                yaw_even, yaw_odd = noise_yaw_normals(keys[0, k], keys[1, k], even)
                 packed[j, I_NOISE, k] = x * sigma[0, k] + 0.0
                 packed[j, I_NOISE + 1, k] = y * sigma[1, k] + 0.0
-                packed[j, I_NOISE + 2, k] = yaw * sigma[2, k] + 0.0
+                packed[j, I_NOISE + 2, k] = yaw_even * sigma[2, k] + 0.0
+                packed[j + 1, I_NOISE + 2, k] = yaw_odd * sigma[2, k] + 0.0
+            for k in range(keys.shape[1]):  # the odd step's block: its x, y
+                x, y = noise_position_normals(keys[0, k], keys[1, k], even + np.uint64(1))
+                packed[j + 1, I_NOISE, k] = x * sigma[0, k] + 0.0
+                packed[j + 1, I_NOISE + 1, k] = y * sigma[1, k] + 0.0
+        if end < packed.shape[0]:
+            _measurement_noise_of_step(keys, first_step + end, sigma, packed, end)
 
     return measurement_noise
 

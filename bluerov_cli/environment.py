@@ -14,7 +14,7 @@ stream key ``key`` (a tuple of integers) uses the stream ``spawn_key=key``, spli
 stream ``(*key, 0)`` and a noise stream ``(*key, 1)``. ``bluerov run`` keys sample ``k`` by
 ``(k,)``; a sweep keys each scenario by its environment (:func:`environment_stream_key`), so that
 scenarios that differ only in their controller draw the same current and noise (common random
-numbers). Each stream is a counter-based Philox4x64-10 generator (:mod:`bluerov_cli.normals`,
+numbers). Each stream is a counter-based Philox4x32-10 generator (:mod:`bluerov_cli.normals`,
 the stream version :data:`STREAM_VERSION`): the normal numbers of step ``s`` are a function of
 the stream's key and ``s`` alone, computed for every scenario of a window of steps at once, so a
 scenario's inputs do not depend on the batch, the window or the lane it is computed in.
@@ -180,7 +180,7 @@ def current_innovations(keys, first_step, scale, innovation):
     Parameters
     ----------
     keys : numpy.ndarray, shape (2, n), uint64
-        Philox keys of the scenarios' current streams (:func:`scenario_stream_keys`).
+        Words of the scenarios' current streams (:func:`scenario_stream_keys`).
     first_step : int
         Step of the first row.
     scale : numpy.ndarray, shape (2, n)
@@ -202,7 +202,7 @@ def measurement_noise(keys, first_step, sigma, packed):
     Parameters
     ----------
     keys : numpy.ndarray, shape (2, n), uint64
-        Philox keys of the scenarios' noise streams (:func:`scenario_stream_keys`).
+        Words of the scenarios' noise streams (:func:`scenario_stream_keys`).
     first_step : int
         Step of the first row.
     sigma : numpy.ndarray, shape (3, n)
@@ -237,10 +237,12 @@ class CurrentKernels:
 
 NUMPY_CURRENT_KERNELS = CurrentKernels(current_velocity, current_innovations, measurement_noise)
 
-STREAM_VERSION = 2
+STREAM_VERSION = 3
 """Version of the random streams' generator, recorded in every manifest: 1 was NumPy's PCG64
-with its ziggurat normals, drawn scenario by scenario; 2 is Philox4x64-10 with the Box-Muller
-transform of :mod:`bluerov_cli.normals`."""
+with its ziggurat normals, drawn scenario by scenario; 2 was Philox4x64-10, a block of four
+64-bit words per step of each stream, with a Box-Muller transform of 52-bit uniforms; 3 is
+Philox4x32-10 with the Box-Muller transform of 32-bit words of :mod:`bluerov_cli.normals`
+(one block for two steps of the current, one and a half Box-Muller pairs a step of noise)."""
 
 
 STREAM_KEY_VERSION = 1
@@ -275,10 +277,11 @@ def environment_stream_key(*, current: CurrentModel, noise_sigma, setpoint, init
 
 
 def scenario_stream_keys(seed: int, keys) -> np.ndarray:
-    """Philox keys (2, 2, n) uint64 of the current (``[0]``) and noise (``[1]``) streams of each
-    scenario stream key in ``keys`` of a run seeded with ``seed``: column ``k`` of ``[child]``
-    is ``SeedSequence(seed, spawn_key=(*key, child)).generate_state(2, uint64)``, the key
-    ``numpy.random.Philox(SeedSequence(seed, spawn_key=(*key, child)))`` uses.
+    """Stream words (2, 2, n) uint64 of the current (``[0]``) and noise (``[1]``) streams of
+    each scenario stream key in ``keys`` of a run seeded with ``seed``: column ``k`` of
+    ``[child]`` is ``SeedSequence(seed, spawn_key=(*key, child)).generate_state(2, uint64)``
+    (also the key ``numpy.random.Philox`` takes from that sequence); the Philox4x32 key and
+    counter they give are in :mod:`bluerov_cli.normals`.
 
     A key is a tuple of non-negative integers (an integer ``k`` stands for ``(k,)``). The words
     are computed for all keys of one length at once (:func:`_seed_sequence_words`, NumPy's

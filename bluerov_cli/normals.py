@@ -1,49 +1,59 @@
-"""Counter-based standard normal numbers: Philox4x64-10 words and a Box-Muller transform.
+"""Counter-based standard normal numbers: Philox4x32-10 words and a Box-Muller transform.
 
-A stream is a Philox4x64-10 key (two 64-bit words); step ``s`` of a stream is the block of
-four words that Philox gives for the counter ``(s + 1, 0, 0, 0)``. That is the ``s``-th block
-of NumPy's ``numpy.random.Philox(key=key)`` (which counts from 1), so step ``s`` of the stream
-seeded by a ``SeedSequence`` is ``Philox(seed_sequence).random_raw(4 (s + 1))[4 s:]``. Any step
-of any stream is computed on its own, from its key and its number: nothing is carried from
-step to step, so the numbers of a step do not depend on the batch, the window or the worker.
+A stream is identified by two 64-bit words ``(s0, s1)`` (:func:`bluerov_cli.environment.
+scenario_stream_keys`): the Philox4x32-10 key is the two 32-bit halves of ``s0`` (low first)
+and the counter of block ``b`` is ``(b mod 2^32, b // 2^32, s1 mod 2^32, s1 // 2^32)``, so
+the stream's 128 bits of identity are its key and the counter's upper half. Block ``b`` is
+Random123's ``philox4x32(counter, key)`` (Salmon et al., SC 2011), checked against its known
+answers. Any block of any stream is computed on its own, from the stream and the block's
+number: nothing is carried from step to step, so the numbers of a step do not depend on the
+batch, the window or the worker.
+
+- Measurement noise, step ``s``: words 0 and 1 of block ``s`` give ``(x, y)``; words 2 and
+  3 of block ``2t`` give the yaw of steps ``2t`` and ``2t + 1`` (those of block ``2t + 1`` are
+  not used).
+- Current, step ``s``: block ``s // 2``, words 0 and 1 for an even step and 2 and 3 for an odd
+  one give ``(speed, direction)``; one block serves two steps.
 
 The functions work element by element on uint64 and float64 NumPy arrays (the NumPy engine
-computes a window of steps of every scenario at once) and, compiled by
-:mod:`bluerov_cli._normals_kernels`, on one scenario's numbers in a loop over scenarios that
-vectorises. Both evaluate the same IEEE operations in the same order, so they give the same
-bits: integer arithmetic modulo 2^64 (the 64-bit high product from 32-bit halves, as SIMD
-units have no wider multiply), bit casts between uint64 and float64, and ``+ - * /`` and
+computes a window of steps of every scenario at once; a 32-bit word is held in a uint64) and,
+compiled by :mod:`bluerov_cli._normals_kernels`, on one scenario's numbers in a loop over
+scenarios that vectorises. Both evaluate the same IEEE operations in the same order, so they
+give the same bits: integer arithmetic on uint64 (a 32 x 32-bit product is exact in 64 bits,
+which SIMD units multiply), bit casts between uint64 and float64, and ``+ - * /`` and
 ``sqrt``, no calls into the C library (its ``log`` and ``cos`` differ between platforms and do
 not vectorise).
 
-Box-Muller: a pair of words ``(w_r, w_a)`` gives ``R cos theta, R sin theta`` with
-``R = sqrt(-2 ln u)``, ``u = 1 - 2^-52 (w_r >> 12)`` in ``(0, 1]`` (so ``R <= 8.49``), and
-``theta = q pi/2 + (f - 1/2) pi/2``: the quarter turn ``q`` is the top two bits of ``w_a`` and
-``f`` in ``[0, 1)`` its next 52 bits, so no reduction of the angle is needed. ``ln`` is
-fdlibm's ``e_log.c`` algorithm (argument reduction by the exponent, then its polynomial
-``Lg1..Lg7`` in ``s = f/(2 + f)``), and ``sin`` and ``cos`` on ``[-pi/4, pi/4]`` are fdlibm's
-``k_sin.c`` and ``k_cos.c`` polynomials (those of :func:`bluerov_cli._kernels.cos_sin`).
+Box-Muller: a pair of 32-bit words ``(w_r, w_a)`` gives ``R cos theta, R sin theta`` with
+``R = sqrt(-2 ln u)``, ``u = 1 - 2^-32 w_r`` in ``(0, 1]`` (so ``R <= sqrt(64 ln 2) = 6.66``: the
+law is cut beyond 6.66 standard deviations, where the normal law has 2.7e-11 of its
+probability), and ``theta = q pi/2 + (f - 1/2) pi/2``: the quarter turn ``q`` is the top two
+bits of ``w_a`` and ``f`` in ``[0, 1)`` its other 30 bits, so no reduction of the angle is
+needed. ``ln`` is fdlibm's ``e_log.c`` algorithm (argument reduction by the exponent, then its
+polynomial ``Lg1..Lg7`` in ``s = f/(2 + f)``), and ``sin`` and ``cos`` on ``[-pi/4, pi/4]``
+are fdlibm's ``k_sin.c`` and ``k_cos.c`` polynomials (those of
+:func:`bluerov_cli._kernels.cos_sin`).
 """
 
 import math
 
 import numpy as np
 
-# Philox4x64 multipliers and Weyl key increments (Random123, philox.h: PHILOX_M4x64_0/1,
-# PHILOX_W64_0/1); round i adds i increments to the key, modulo 2^64.
-PHILOX_M0, PHILOX_M1 = np.uint64(0xD2E7470EE14C6C93), np.uint64(0xCA5A826395121157)
-PHILOX_W0, PHILOX_W1 = 0x9E3779B97F4A7C15, 0xBB67AE8584CAA73B
-_BUMP0, _BUMP1 = (tuple(np.uint64(i * w % 2**64) for i in range(10))
+# Philox4x32 multipliers and Weyl key increments (Random123, philox.h: PHILOX_M4x32_0/1,
+# PHILOX_W32_0/1); round i adds i increments to the key, modulo 2^32.
+PHILOX_M0, PHILOX_M1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
+PHILOX_W0, PHILOX_W1 = 0x9E3779B9, 0xBB67AE85
+_BUMP0, _BUMP1 = (tuple(np.uint32(i * w % 2**32) for i in range(10))
                   for w in (PHILOX_W0, PHILOX_W1))
 
-_LOW32, _32 = np.uint64(0xFFFFFFFF), np.uint64(32)
-_ZERO, _ONE = np.uint64(0), np.uint64(1)
+_32 = np.uint64(32)
+_ONE = np.uint64(1)
 _MANTISSA = np.uint64(0x000FFFFFFFFFFFFF)
 _ONE_BITS = np.uint64(0x3FF0000000000000)  # 1.0
 _TWO52_BITS = np.uint64(0x4330000000000000)  # 2^52: its bits | v, for v < 2^52, are 2^52 + v
 _ALL_ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
 _EXPONENT_BIAS = 4503599627370496.0 + 1023.0  # 2^52 + 1023
-_12, _10, _20, _52, _62, _63 = (np.uint64(v) for v in (12, 10, 20, 52, 62, 63))
+_20, _22, _30, _52, _63 = (np.uint64(v) for v in (20, 22, 30, 52, 63))
 _HIGH20, _SQRT2_OFFSET, _BIT20 = np.uint64(0xFFFFF), np.uint64(0x95F64), np.uint64(0x100000)
 _ONE_HIGH = np.uint64(0x3FF00000)
 
@@ -72,39 +82,25 @@ def float_bits(x):
     return np.asarray(x, dtype=np.float64).view(np.uint64)
 
 
-def mulhilo(a, b):
-    """``(high, low)`` 64-bit words of the 128-bit product ``a b`` of uint64 numbers: the high
-    word from the four products of 32-bit halves, each exact in 64 bits."""
-    a_low, a_high = a & _LOW32, a >> _32
-    b_low, b_high = b & _LOW32, b >> _32
-    low_low, low_high, high_low = a_low * b_low, a_low * b_high, a_high * b_low
-    middle = (low_low >> _32) + (low_high & _LOW32) + (high_low & _LOW32)  # < 3 * 2^32
-    high = a_high * b_high + (low_high >> _32) + (high_low >> _32) + (middle >> _32)
-    return high, low_low + ((low_high + high_low) << _32)  # the low word, modulo 2^64
-
-
 def philox_round(c0, c1, c2, c3, k0, k1):
-    """One round of Philox4x64: two multiplications and a permutation of the words."""
-    high0, low0 = mulhilo(c0, PHILOX_M0)
-    high1, low1 = mulhilo(c2, PHILOX_M1)
-    return high1 ^ c1 ^ k0, low1, high0 ^ c3 ^ k1, low0
+    """One round of Philox4x32 on uint32 words: two 32 x 32-bit products (exact in 64 bits),
+    their high and low halves, and a permutation of the words."""
+    product0, product2 = np.uint64(c0) * PHILOX_M0, np.uint64(c2) * PHILOX_M1
+    return (np.uint32(product2 >> _32) ^ c1 ^ k0, np.uint32(product2),
+            np.uint32(product0 >> _32) ^ c3 ^ k1, np.uint32(product0))
 
 
-def philox4x64(c0, c1, c2, c3, k0, k1):
-    """The four words of Philox4x64-10 (Salmon et al., SC 2011; Random123's ``philox4x64``) of
-    the counter ``(c0, c1, c2, c3)`` under the key ``(k0, k1)``, uint64 numbers: ten rounds,
-    the key bumped by the Weyl increments between them (written out, no loop, so that the
-    compiled loop over scenarios around it is the innermost one and vectorises)."""
+def philox4x32(c0, c1, c2, c3, k0, k1):
+    """The four words of Philox4x32-10 (Random123's ``philox4x32``) of the counter
+    ``(c0, c1, c2, c3)`` under the key ``(k0, k1)``, uint32 words: ten rounds, the key bumped
+    by the Weyl increments between them, modulo 2^32 (a loop of constant length, which the
+    compiler unrolls, so that the loop over scenarios around it is the innermost one and
+    vectorises)."""
     c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0, k1)
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[1], k1 + _BUMP1[1])
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[2], k1 + _BUMP1[2])
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[3], k1 + _BUMP1[3])
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[4], k1 + _BUMP1[4])
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[5], k1 + _BUMP1[5])
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[6], k1 + _BUMP1[6])
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[7], k1 + _BUMP1[7])
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0 + _BUMP0[8], k1 + _BUMP1[8])
-    return philox_round(c0, c1, c2, c3, k0 + _BUMP0[9], k1 + _BUMP1[9])
+    for bump0, bump1 in zip(_BUMP0[1:], _BUMP1[1:]):
+        c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, np.uint32(k0 + bump0),
+                                      np.uint32(k1 + bump1))
+    return c0, c1, c2, c3
 
 
 def square_root(x):
@@ -113,10 +109,11 @@ def square_root(x):
     return np.sqrt(x)
 
 
-def step_words(k0, k1, step):
-    """The four words of step ``step`` (uint64, counted from 0) of the stream keyed ``(k0, k1)``:
-    Philox of the counter ``(step + 1, 0, 0, 0)``, as NumPy's ``Philox`` counts."""
-    return philox4x64(step + _ONE, _ZERO, _ZERO, _ZERO, k0, k1)
+def block_words(s0, s1, block):
+    """The four uint32 words of block ``block`` (uint64) of the stream ``(s0, s1)`` (uint64;
+    the module's docstring)."""
+    return philox4x32(np.uint32(block), np.uint32(block >> _32), np.uint32(s1),
+                      np.uint32(s1 >> _32), np.uint32(s0), np.uint32(s0 >> _32))
 
 
 def log_unit(x):
@@ -149,14 +146,15 @@ def reduced_cos_sin(r):
 
 
 def box_muller(radius_word, angle_word):
-    """Two independent standard normal numbers from two uint64 words (the module's docstring)."""
-    u = 2.0 - as_float(_ONE_BITS | (radius_word >> _12))  # (0, 1], multiples of 2^-52
+    """Two independent standard normal numbers from two 32-bit words (the module's docstring)."""
+    radius_word, angle_word = np.uint64(radius_word), np.uint64(angle_word)
+    u = 2.0 - as_float(_ONE_BITS | (radius_word << _20))  # (0, 1], multiples of 2^-32
     radius = square_root(-2.0 * log_unit(u))
-    f = as_float(_ONE_BITS | ((angle_word >> _10) & _MANTISSA)) - 1.0
+    f = as_float(_ONE_BITS | ((angle_word << _22) & _MANTISSA)) - 1.0
     cos_r, sin_r = reduced_cos_sin((f - 0.5) * QUARTER_TURN)
     # turn (cos r, sin r) by q quarter turns: q odd swaps the two, q = 1, 2 negates the first
     # and q = 2, 3 the second; bit operations, exact
-    quarter = angle_word >> _62
+    quarter = angle_word >> _30
     swap = (quarter & _ONE) * _ALL_ONES
     cos_bits, sin_bits = float_bits(cos_r), float_bits(sin_r)
     exchanged = (cos_bits ^ sin_bits) & swap
@@ -165,15 +163,49 @@ def box_muller(radius_word, angle_word):
     return radius * as_float(first), radius * as_float(second)
 
 
-def current_normals(k0, k1, step):
-    """The two standard normal numbers (speed, direction) of step ``step`` of a current stream."""
-    w0, w1, _, _ = step_words(k0, k1, step)
+def _pick(odd, even_value, odd_value):
+    """``odd_value`` where the mask ``odd`` is all ones, ``even_value`` where it is zero: bit
+    operations on words (exact)."""
+    return even_value ^ ((even_value ^ odd_value) & odd)
+
+
+def _odd_mask(step):
+    return (step & _ONE) * _ALL_ONES
+
+
+def current_normals(s0, s1, step):
+    """The two standard normal numbers (speed, direction) of step ``step`` of a current stream:
+    the first two words of block ``step // 2`` for an even step, the last two for an odd one."""
+    w0, w1, w2, w3 = block_words(s0, s1, step >> _ONE)
+    odd = _odd_mask(step)
+    return box_muller(_pick(odd, np.uint64(w0), np.uint64(w2)),
+                      _pick(odd, np.uint64(w1), np.uint64(w3)))
+
+
+def current_normals_of_two_steps(s0, s1, block):
+    """The current normals (speed, direction) of steps ``2 block`` and ``2 block + 1``: those
+    of :func:`current_normals`, from one block."""
+    w0, w1, w2, w3 = block_words(s0, s1, block)
+    speed_even, direction_even = box_muller(w0, w1)
+    speed_odd, direction_odd = box_muller(w2, w3)
+    return speed_even, direction_even, speed_odd, direction_odd
+
+
+def noise_position_normals(s0, s1, step):
+    """The noise normals (x, y) of step ``step``: the pair of the first two words of its block."""
+    w0, w1, _, _ = block_words(s0, s1, step)
     return box_muller(w0, w1)
 
 
-def noise_normals(k0, k1, step):
+def noise_yaw_normals(s0, s1, even_step):
+    """The noise normals of the yaw at the even step ``even_step`` and the step after it: the
+    pair of the last two words of the even step's block."""
+    _, _, w2, w3 = block_words(s0, s1, even_step)
+    return box_muller(w2, w3)
+
+
+def noise_normals(s0, s1, step):
     """The three standard normal numbers (x, y, yaw) of step ``step`` of a noise stream."""
-    w0, w1, w2, w3 = step_words(k0, k1, step)
-    x, y = box_muller(w0, w1)
-    yaw, _ = box_muller(w2, w3)
-    return x, y, yaw
+    x, y = noise_position_normals(s0, s1, step)
+    yaw_even, yaw_odd = noise_yaw_normals(s0, s1, step & ~_ONE)
+    return x, y, as_float(_pick(_odd_mask(step), float_bits(yaw_even), float_bits(yaw_odd)))

@@ -37,11 +37,12 @@ ENGINES = ("numpy", "numba")
 
 # sha256 of SimulationResult.data (float64, C order) of the run in _paper_reference_run,
 # computed with the code before the general model was added (the paper's model only), on each
-# engine, and recorded again when the random streams changed to version 2 (Philox; the model
-# unchanged). Bits depend on NumPy's cos and sin (pinned in requirements.lock).
+# engine, and recorded again when the random streams changed to version 2 (Philox4x64) and to
+# version 3 (Philox4x32; the model unchanged each time). Bits depend on NumPy's cos and sin
+# (pinned in requirements.lock).
 PAPER_RUN_SHA256 = {
-    "numpy": "a20da0268fd324cea0dabc58f673ac818e3ac62b7f93098f7d7b10b3de140be7",
-    "numba": "abf4c4b55e4d460d03aa1b40157e80e243bcfbce6581ebe53860ff484c1bd2de",
+    "numpy": "a63982e6e39d83e2e3e3eabeadd8f267337a60c72fc03b8169b230757428671f",
+    "numba": "43974b45656372d6636db4d9c2120a470eea7e4e6b0527cb3a4a6a72b4ee1989",
 }
 
 

@@ -82,13 +82,15 @@ def test_axis_plant_frequency_response(base_case):
 
 def _reference_current(case, step):
     """The case's first-sample current at ``step``, from the recursion of the environment's
-    docstring on NumPy's own Philox stream ``SeedSequence(seed, spawn_key=(0,))``, child 0:
-    each step's (speed, direction) standard normals are the Box-Muller pair of the first two of
-    its four words."""
-    from bluerov_cli.normals import box_muller
+    docstring on the Philox blocks of the stream ``SeedSequence(seed, spawn_key=(0, 0))``:
+    the (speed, direction) standard normals of step s are the Box-Muller pair of words 0, 1
+    (s even) or 2, 3 (s odd) of block s // 2."""
+    from bluerov_cli.normals import block_words, box_muller
 
-    child = np.random.SeedSequence(case.seed, spawn_key=(0,)).spawn(2)[0]
-    words = np.random.Philox(child).random_raw(4 * (step + 1)).reshape(-1, 4)
+    stream = np.random.SeedSequence(case.seed, spawn_key=(0, 0)).generate_state(2, np.uint64)
+    s0, s1 = stream[:, None]  # one-element arrays: NumPy's scalars warn where arrays wrap
+    blocks = np.stack(block_words(s0, s1, np.arange(step // 2 + 1, dtype=np.uint64)), axis=1)
+    words = blocks.reshape(-1, 2)[: step + 1]  # rows: (w0, w1), (w2, w3) of each block
     draws = np.stack(box_muller(words[:, 0], words[:, 1]), axis=1)
     mean = np.array([case.current.speed_mps, math.radians(case.current.heading_deg)])
     sigma = case.current.cv * np.abs(mean)

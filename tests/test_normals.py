@@ -1,5 +1,6 @@
-"""The counter-based normal numbers (bluerov_cli.normals): Philox words against NumPy's, the
-transform against the normal law, and the same bits on either engine and in any lane.
+"""The counter-based normal numbers (bluerov_cli.normals): Philox words against Random123's
+known answers and a plain transcription, the transform against the normal law, and the same
+bits on either engine and in any lane.
 
 The statistical tests use fixed keys, so they are deterministic; each bound is a two-sided
 test at the significance ALPHA = 1e-6 (|z| < 4.89 for the normal approximations), chosen
@@ -33,22 +34,69 @@ def noise_draws():
     return np.stack(normals.noise_normals(keys[0], keys[1], steps_column(0, N_STEPS)))
 
 
-def test_step_words_are_numpys_philox_stream():
-    """Step s of a stream is the s-th block of four words of numpy.random.Philox(key=key)
-    (Philox4x64-10, as Random123 computes it), for keys with every bit pattern, and far steps
-    (NumPy's counter advanced by ``advance``)."""
+# Random123 1.14, tests/kat_vectors: "philox4x32 10 COUNTER(4) KEY(2) EXPECTED(4)", hex words.
+PHILOX4X32_10_KNOWN_ANSWERS = [
+    ((0, 0, 0, 0), (0, 0), (0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8)),
+    ((0xFFFFFFFF,) * 4, (0xFFFFFFFF,) * 2, (0x408F276D, 0x41C83B0E, 0xA20BC7C6, 0x6D5451FD)),
+    ((0x243F6A88, 0x85A308D3, 0x13198A2E, 0x03707344), (0xA4093822, 0x299F31D0),
+     (0xD16CFE09, 0x94FDCCEB, 0x5001E420, 0x24126EA1)),
+]
+
+
+def _philox4x32_10_plain(counter, key):
+    """Philox4x32-10 on Python integers, transcribed from Salmon et al. (SC 2011), Section 3:
+    a loop of rounds, the key bumped after each."""
+    c, k = list(counter), list(key)
+    for _ in range(10):
+        p0, p1 = 0xD2511F53 * c[0], 0xCD9E8D57 * c[2]
+        c = [(p1 >> 32) ^ c[1] ^ k[0], p1 & 0xFFFFFFFF, (p0 >> 32) ^ c[3] ^ k[1], p0 & 0xFFFFFFFF]
+        k = [(k[0] + 0x9E3779B9) & 0xFFFFFFFF, (k[1] + 0xBB67AE85) & 0xFFFFFFFF]
+    return tuple(c)
+
+
+def _words(*values):
+    return [np.array([v], dtype=np.uint64) for v in values]
+
+
+@pytest.mark.parametrize(("counter", "key", "expected"), PHILOX4X32_10_KNOWN_ANSWERS)
+def test_philox_gives_random123s_known_answers(counter, key, expected):
+    got = normals.philox4x32(*_words(*counter), *_words(*key))
+    assert tuple(int(w[0]) for w in got) == expected
+    assert _philox4x32_10_plain(counter, key) == expected
+
+
+def test_a_streams_blocks_are_philox_of_its_words_and_the_block_number():
+    """Block b of the stream (s0, s1): the key is the halves of s0, the counter b's halves and
+    then s1's (low first), for streams with every bit pattern and far blocks; the words agree
+    with the plain transcription, 40 blocks of 6 streams at once (arrays, as the NumPy engine
+    computes them)."""
     rng = np.random.default_rng(11)
-    keys = rng.integers(0, 2**64, size=(6, 2), dtype=np.uint64, endpoint=False)
-    keys[0] = 0
-    keys[1] = np.uint64(2**64 - 1)
-    steps = np.arange(40, dtype=np.uint64)
-    for key in keys:
-        words = np.stack(normals.step_words(np.full(40, key[0]), np.full(40, key[1]), steps))
-        np.testing.assert_array_equal(words.T.ravel(), np.random.Philox(key=key).random_raw(160))
-        far = 2**40 + 12345
-        expected = np.random.Philox(key=key).advance(far).random_raw(4)
-        got = normals.step_words(key[:1], key[1:], np.array([far], dtype=np.uint64))
-        np.testing.assert_array_equal(np.ravel(got), expected)
+    streams = rng.integers(0, 2**64, size=(6, 2), dtype=np.uint64, endpoint=False)
+    streams[0], streams[1] = 0, np.uint64(2**64 - 1)
+    blocks = np.array([*range(20), 2**32 - 1, 2**32, 2**40 + 12345, 2**64 - 1]
+                      + list(range(100, 116)), dtype=np.uint64)[:, None]
+    got = np.stack(normals.block_words(streams[:, 0], streams[:, 1], blocks))  # (4, 40, 6)
+    for j, block in enumerate(int(b) for b in blocks[:, 0]):
+        for k in range(6):
+            s0, s1 = (int(w) for w in streams[k])
+            counter = (block & 0xFFFFFFFF, block >> 32, s1 & 0xFFFFFFFF, s1 >> 32)
+            expected = _philox4x32_10_plain(counter, (s0 & 0xFFFFFFFF, s0 >> 32))
+            assert tuple(int(w) for w in got[:, j, k]) == expected
+
+
+def test_the_current_reads_half_a_block_a_step():
+    """Step s of a current stream is the Box-Muller pair of words 0, 1 (s even) or 2, 3 (s odd)
+    of block s // 2, as current_normals_of_two_steps gives both from one block."""
+    streams = scenario_stream_keys(9, range(5))[0]
+    steps = np.arange(0, 40, dtype=np.uint64)[:, None]
+    speed, direction = normals.current_normals(streams[0], streams[1], steps)
+    pairs = normals.current_normals_of_two_steps(streams[0], streams[1], steps[::2] // 2)
+    np.testing.assert_array_equal(speed[0::2], pairs[0])
+    np.testing.assert_array_equal(direction[0::2], pairs[1])
+    np.testing.assert_array_equal(speed[1::2], pairs[2])
+    np.testing.assert_array_equal(direction[1::2], pairs[3])
+    w0, w1, w2, w3 = normals.block_words(streams[0], streams[1], np.uint64(3))
+    np.testing.assert_array_equal(normals.box_muller(w2, w3)[1], direction[7])
 
 
 def test_log_is_within_two_ulp_of_the_c_library():
@@ -64,12 +112,12 @@ def test_log_is_within_two_ulp_of_the_c_library():
 
 
 def test_the_uniform_words_give_the_transforms_extremes():
-    """All-zero radius bits give u = 1, R = 0; all-one bits u = 2^-52, R = sqrt(104 ln 2); the
-    angle's quarter turns give the four signs of (cos, sin)."""
-    zero, ones = np.zeros(1, np.uint64), np.full(1, 2**64 - 1, np.uint64)
+    """A zero radius word gives u = 1, R = 0; the all-one word u = 2^-32, R = sqrt(64 ln 2);
+    the angle's quarter turns give the four signs of (cos, sin)."""
+    zero, ones = np.zeros(1, np.uint64), np.full(1, 2**32 - 1, np.uint64)
     assert normals.box_muller(zero, zero)[0][0] == 0.0
-    radius = math.sqrt(104 * math.log(2))
-    quarter = np.array([q << 62 | 1 << 61 for q in range(4)], dtype=np.uint64)  # f = 1/2: r = 0
+    radius = math.sqrt(64 * math.log(2))
+    quarter = np.array([q << 30 | 1 << 29 for q in range(4)], dtype=np.uint64)  # f = 1/2: r = 0
     first, second = normals.box_muller(np.repeat(ones, 4), quarter)
     np.testing.assert_allclose(first, [radius, 0.0, -radius, 0.0], rtol=1e-15, atol=0.0)
     np.testing.assert_allclose(second, [0.0, radius, 0.0, -radius], rtol=1e-15, atol=0.0)
@@ -159,41 +207,49 @@ def test_compiled_normals_are_numpys_bits(compiled):
     assert np.all(compiled_packed[:, I_NOISE + 2, 4] == 0.0)
 
 
-def test_compiled_words_are_numpys_philox(compiled):
-    """The compiled Philox (32-bit halves, vectorised) gives NumPy's words."""
+def test_compiled_words_are_numpys(compiled):
+    """The compiled Philox (vectorised over scenarios) gives the words NumPy computes, for
+    streams with every bit pattern and a block past 2^32."""
     from numba import njit
 
     @njit
-    def words(keys, step, out):
+    def words(keys, block, out):
         for k in range(keys.shape[1]):
-            out[:, k] = normals.step_words(keys[0, k], keys[1, k], np.uint64(step))
+            w0, w1, w2, w3 = normals.block_words(keys[0, k], keys[1, k], np.uint64(block))
+            out[0, k], out[1, k], out[2, k], out[3, k] = w0, w1, w2, w3
 
     keys, _ = _keys_and_scales(9)
-    out = np.zeros((4, 9), dtype=np.uint64)
-    words(keys, 17, out)
-    for k in range(9):
-        expected = np.random.Philox(key=keys[:, k]).random_raw(72)[68:]
-        np.testing.assert_array_equal(out[:, k], expected)
+    keys[:, 0], keys[:, 1] = 0, np.uint64(2**64 - 1)
+    for block in (17, 2**32 + 5):
+        out = np.zeros((4, 9), dtype=np.uint64)
+        words(keys, block, out)
+        np.testing.assert_array_equal(out, np.stack(normals.block_words(keys[0], keys[1],
+                                                                        np.uint64(block))))
 
 
-def test_a_scenarios_numbers_do_not_depend_on_its_lane_batch_or_window(compiled):
+@pytest.mark.parametrize("kernel", ["measurement_noise", "current_innovations"])
+def test_a_scenarios_numbers_do_not_depend_on_its_lane_batch_or_window(compiled, kernel):
     """A column's numbers computed alone, at every position of batches of 1 to 17 scenarios
-    (so in each vector lane and in the scalar remainder), and in windows starting anywhere."""
+    (so in each vector lane and in the scalar remainder), and in windows starting anywhere
+    (odd and even steps: the current reads one block for two steps)."""
     keys, scale = _keys_and_scales(17)
-    whole = np.zeros((24, N_INPUTS, 17))
-    compiled.measurement_noise(keys, 0, scale, whole)
+    fill, rows = getattr(compiled, kernel), N_INPUTS if kernel == "measurement_noise" else 2
+    scale = np.ascontiguousarray(scale[:rows])
+    whole = np.zeros((24, rows, 17))
+    fill(keys, 0, scale, whole)
     for n in (1, 3, 4, 5, 8, 17):
         for first in range(0, 17 - n + 1, 3):
-            part = np.zeros((24, N_INPUTS, n))
+            part = np.zeros((24, rows, n))
             columns = slice(first, first + n)
-            compiled.measurement_noise(np.ascontiguousarray(keys[:, columns]), 0,
-                                       np.ascontiguousarray(scale[:, columns]), part)
+            fill(np.ascontiguousarray(keys[:, columns]), 0,
+                 np.ascontiguousarray(scale[:, columns]), part)
             assert np.array_equal(part, whole[:, :, columns])
-    for split in (1, 7, 13):
-        head, tail = np.zeros((split, N_INPUTS, 17)), np.zeros((24 - split, N_INPUTS, 17))
-        compiled.measurement_noise(keys, 0, scale, head)
-        compiled.measurement_noise(keys, split, scale, tail)
-        assert np.array_equal(np.concatenate([head, tail]), whole)
+    for cuts in ((1,), (2,), (7,), (8, 9), (13, 14, 20)):
+        edges = [0, *cuts, 24]
+        pieces = [np.zeros((b - a, rows, 17)) for a, b in zip(edges, edges[1:])]
+        for a, piece in zip(edges, pieces):
+            fill(keys, a, scale, piece)
+        assert np.array_equal(np.concatenate(pieces), whole)
 
 
 def test_the_environment_gives_the_same_inputs_on_either_engine(compiled):

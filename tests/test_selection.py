@@ -119,16 +119,21 @@ def test_chosen_gains_replace_only_their_axes(base, selection):
 
 
 def test_check_of_a_gain_set_sees_the_draws_of_the_selection(base, selection):
-    """The base gains are the surge candidate 'linear_choice': the same scenarios, the same
-    numbers; and the chosen set as a whole meets the bounds on every axis."""
+    """The base gains are the surge candidate 'linear_choice', and the base gains with the
+    chosen surge design its chosen candidate: the same scenarios, the same numbers and
+    verdicts. (The chosen set as a whole is not asserted to meet the bounds: each candidate
+    runs with the other axes at the base gains, and the chosen yaw design moves the surge
+    response; `tune` checks the set as a whole and refines an axis it misses.)"""
     check = check_gains(base, base.gains, NONLINEAR, samples=SAMPLES, duration_s=DURATION_S)
     surge = selection.axes["surge"]
     for key, values in check.metrics["surge"].items():
         np.testing.assert_array_equal(values, surge.metrics[key][surge.linear_choice])
     assert check.violations["surge"] == surge.violations[surge.linear_choice]
-    chosen = check_gains(base, selection.gains, NONLINEAR, samples=SAMPLES,
-                         duration_s=DURATION_S)
-    assert chosen.met, chosen.violations
+    alone = check_gains(base, replace(base.gains, surge=surge.chosen_gains), NONLINEAR,
+                        samples=SAMPLES, duration_s=DURATION_S)
+    for key, values in alone.metrics["surge"].items():
+        np.testing.assert_array_equal(values, surge.metrics[key][surge.chosen])
+    assert alone.violations["surge"] == surge.violations[surge.chosen] == ()
     assert check.statistics["surge"]["iae"] == pytest.approx(
         np.percentile(check.metrics["surge"]["iae"], 95), rel=1e-12)
 

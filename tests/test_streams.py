@@ -23,8 +23,8 @@ from bluerov_cli.studies.sweep import SweepStudy
 CONDITIONS = {"current": CurrentModel(1.0, 30.0, 0.1, 30.0), "noise_sigma": (0.001, 0.001, 1e-5),
               "setpoint": (1.0, 1.0, 0.17), "initial_state": (0.0,) * 6, "duration_s": 600.0,
               "dt_s": 0.01, "sample": 3}
-RECORDED_CURRENT_NORMALS = [-0.5945982729116419, 0.7513355126814462]
-RECORDED_NOISE_NORMALS = [0.008660348463995101, 0.14204626366677764, 0.489339575024]
+RECORDED_CURRENT_NORMALS = [-0.024307558638247944, 1.7630681329543025]
+RECORDED_NOISE_NORMALS = [0.41443914021883876, 0.2019588308103716, -0.9879105231473132]
 
 
 def test_stream_keys_of_three_words_are_numpys_spawned_children():
@@ -49,9 +49,9 @@ def test_an_integer_key_is_the_one_word_key_of_bluerov_run():
 
 def test_the_current_and_noise_streams_of_the_case_are_recorded():
     """The first step's normals of sample 0 of the base case's seed (42), recorded once with
-    STREAM_VERSION 2: a change of the generator changes every draw and must come with a new
+    STREAM_VERSION 3: a change of the generator changes every draw and must come with a new
     STREAM_VERSION (and new results)."""
-    assert STREAM_VERSION == 2
+    assert STREAM_VERSION == 3
     current, noise = scenario_stream_keys(42, [0])
     steps = np.array([[0]], dtype=np.uint64)
     np.testing.assert_array_equal(np.ravel(current_normals(current[0], current[1], steps)),

@@ -153,22 +153,31 @@ def vehicle_rows(n_scenarios: int, simulated_s: float, repeats: int = 3) -> list
     return rows
 
 
-def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
-    """The engine beside the scalar C reference (``reference_rk4.c``), measured one after the
-    other: each with and without noise, ``n_scenarios`` base-case scenarios of
-    ``simulated_s``; none without a C compiler."""
+def c_reference_rows(n_scenarios: int, simulated_s: float, repeats: int = 3) -> list[dict]:
+    """The engine beside the scalar C reference (``reference_rk4.c``): each with and without
+    noise, ``n_scenarios`` base-case scenarios of ``simulated_s``, the five measured in turn
+    ``repeats`` times in the same run and the fastest of each kept (the machine is shared);
+    none without a C compiler."""
     if c_reference.compiler() is None:
         print("C reference skipped: no C compiler (cc, or $CC)", flush=True)
         return []
     scenario = replace(load_case(BASE).scenarios()[0], duration_s=simulated_s)
+    times: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         binary = c_reference.build(Path(tmp))
         c_reference.bench(binary, scenario, 16, noise=True)  # page the program in
-        c_noisy, _ = c_reference.bench(binary, scenario, n_scenarios, noise=True)
-        engine_noisy = engine_ns_per_scenario_step(n_scenarios, simulated_s)
-        c_still, _ = c_reference.bench(binary, scenario, n_scenarios, noise=False)
-        engine_still = engine_ns_per_scenario_step(n_scenarios, simulated_s, noise=False)
-        normals = normals_ns_per_scenario_step(n_scenarios, simulated_s)
+        measures = {
+            "c_noisy": lambda: c_reference.bench(binary, scenario, n_scenarios, noise=True)[0],
+            "engine_noisy": lambda: engine_ns_per_scenario_step(n_scenarios, simulated_s),
+            "c_still": lambda: c_reference.bench(binary, scenario, n_scenarios, noise=False)[0],
+            "engine_still": lambda: engine_ns_per_scenario_step(n_scenarios, simulated_s,
+                                                                noise=False),
+            "normals": lambda: normals_ns_per_scenario_step(n_scenarios, simulated_s)}
+        for _ in range(repeats):
+            for name, measure in measures.items():
+                times.setdefault(name, []).append(measure())
+    c_noisy, engine_noisy, c_still, engine_still, normals = (
+        min(times[name]) for name in measures)
     case = f"{n_scenarios} scenarios x {simulated_s:g} s"
     figures = [
         ("engine, noise and current on", engine_noisy, "ns/scenario-step"),
@@ -181,7 +190,7 @@ def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
         ("engine without noise / C without", engine_still / c_still, "x"),
         ("engine's normals and current (share of its cost)",
          (engine_noisy - engine_still) / engine_noisy, "fraction"),
-        ("engine's five normals alone (Philox4x64-10, Box-Muller)", normals,
+        ("engine's five normals alone (Philox4x32-10, Box-Muller)", normals,
          "ns/scenario-step"),
         ("engine's normals alone (share of its cost with noise)", normals / engine_noisy,
          "fraction"),
@@ -189,7 +198,8 @@ def c_reference_rows(n_scenarios: int, simulated_s: float) -> list[dict]:
          "fraction"),
     ]
     print(f"engine beside the C reference ({c_reference.version()}, "
-          f"{' '.join(c_reference.FLAGS)}; scalar, scenario by scenario), {case}:", flush=True)
+          f"{' '.join(c_reference.FLAGS)}; scalar, scenario by scenario), {case}, fastest of "
+          f"{repeats}:", flush=True)
     for label, value, unit in figures:
         shown = f"{value:.0f} ns per scenario-step" if unit.startswith("ns") else (
             f"{value:.2f} x" if unit == "x" else f"{100 * value:.0f} %")
