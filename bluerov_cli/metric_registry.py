@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bluerov_cli import AXES
+from bluerov_cli.dynamics import wrap_angle
 from bluerov_cli.metrics import (
     band_settling_time,
     final_window_s,
@@ -91,6 +92,9 @@ class AxisRecord:
         Half-width of the settling band (:meth:`MetricSettings.band`) [m or rad].
     transient_s : numpy.ndarray, shape (n,)
         :attr:`MetricSettings.transient_s` [s], NaN where not given.
+    angle : bool
+        Whether ``y`` is a heading, whose error from the target is taken the short way
+        (:meth:`error`).
     """
 
     t: np.ndarray
@@ -101,6 +105,14 @@ class AxisRecord:
     limit: np.ndarray
     band: np.ndarray
     transient_s: np.ndarray
+    angle: bool = False
+
+    def error(self, rows=slice(None)) -> np.ndarray:
+        """``y - target`` of the samples ``rows`` [m or rad]; a heading's wrapped to
+        (-pi, pi], so that a heading a whole number of turns from its target is on it, as the
+        controller, which wraps its own heading error, holds it."""
+        error = self.y[rows] - self.target
+        return wrap_angle(error) if self.angle else error
 
 
 def _step(records: dict, axis: str, done: dict) -> dict:
@@ -110,8 +122,8 @@ def _step(records: dict, axis: str, done: dict) -> dict:
 
 def _tracking(records: dict, axis: str, done: dict) -> dict:
     r = records[axis]
-    return tracking_metrics(r.t, r.y, r.target, settling_time=done["settling_time_s"],
-                            tail_s=final_window_s(r.t))
+    return tracking_metrics(r.t, r.error(), np.zeros_like(r.target),
+                            settling_time=done["settling_time_s"], tail_s=final_window_s(r.t))
 
 
 def _saturation(records: dict, axis: str, done: dict) -> dict:
@@ -150,7 +162,7 @@ def _station_keeping(records: dict, axis: str, done: dict) -> dict:
     r = records[axis]
     rows, t, start = _window_rows(r.t, done["station_keeping_from_s"])
     applied = np.clip(r.command[rows], -r.limit, r.limit)
-    return {"p95_error_after_transient": percentile_after(t, np.abs(r.y[rows] - r.target), start,
+    return {"p95_error_after_transient": percentile_after(t, np.abs(r.error(rows)), start,
                                                           STATION_KEEPING_PERCENTILE),
             "mean_abs_thrust_after_transient": mean_after(t, np.abs(applied), start)}
 

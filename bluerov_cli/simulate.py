@@ -292,5 +292,5 @@ class SimulationResult:
             records[axis] = AxisRecord(t=self.time_s, y=self.signal(POSITION_SIGNALS[i]),
                                        target=setpoints[i], initial=initial[i],
                                        command=self.signal(THRUST_SIGNALS[i]), limit=limits[i],
-                                       band=band, transient_s=transient)
+                                       band=band, transient_s=transient, angle=axis == "yaw")
         return registry_axis_metrics(records)

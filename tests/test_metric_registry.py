@@ -161,6 +161,37 @@ def test_station_keeping_of_a_vehicle_on_a_circle(base_case):
     assert out["surge"]["station_keeping_from_s"][0] == 50.0
 
 
+def test_a_heading_a_whole_turn_away_is_on_its_set_point():
+    """A heading step of 0.2 rad that overshoots by a whole turn and settles 2 pi above the
+    target, with a small wobble e(t): its holding errors are those of e alone (wrapped, as the
+    controller's), and the step metrics see the turn (not settled, overshoot beyond 100 %); the
+    same trajectory without the turn gives the same holding errors (to the rounding of adding
+    and taking away 2 pi)."""
+    t = np.linspace(0.0, 400.0, 4001)
+    target = 0.2
+    wobble = 0.003 * np.sin(2 * np.pi * t / 37.0)
+    settled = np.where(t < 20.0, target * t / 20.0, target) + wobble
+    turned = settled + np.where(t < 40.0, 2 * np.pi * np.clip((t - 20.0) / 20.0, 0.0, 1.0),
+                                2 * np.pi)
+
+    def metrics(y):
+        record = AxisRecord(t=t, y=y[:, None], target=np.array([target]), initial=np.zeros(1),
+                            command=np.zeros((t.size, 1)), limit=np.ones(1),
+                            band=np.array([0.004]), transient_s=np.array([100.0]), angle=True)
+        return axis_metrics({"yaw": record})["yaw"]
+
+    plain, spun = metrics(settled), metrics(turned)
+    tail = t >= 300.0
+    np.testing.assert_allclose(spun["rms_error_tail"], np.sqrt(np.mean(wobble[tail] ** 2)),
+                               rtol=1e-12)
+    for key in ("rms_error_tail", "p95_error_after_transient"):
+        assert spun[key][0] < 0.004
+        np.testing.assert_allclose(spun[key], plain[key], rtol=1e-12)
+    assert np.isinf(spun["settling_time_s"][0]) and np.isinf(spun["settling_time_band_s"][0])
+    assert spun["overshoot_pct"][0] > 100.0
+    assert np.isfinite(plain["settling_time_s"][0])
+
+
 def test_case_metrics_table_sets_the_band_and_reaches_the_csv(base_case, short_run):
     """An absolute band of 5 cm / 1 deg: the band settling time is the last exit from it,
     computed independently from the trajectory; the yaw band is taken in degrees."""
