@@ -640,12 +640,14 @@ def timeseries_dataset(frame: pd.DataFrame):
     """A time-series table as an ``xarray.Dataset`` on dimensions ``(scenario, time_s)``.
 
     The data variables are the signal columns of :data:`bluerov_cli.layout.TIMESERIES_UNITS`
-    (same names, same units: angles in degrees), each with its ``units`` attribute; every other
-    column (case, sample, objective, ...) is a coordinate along ``scenario``.
+    (same names, same units: angles in degrees) and the thrusters' columns
+    (:data:`bluerov_cli.layout.THRUST_COLUMNS`, N), each with its ``units`` attribute; every
+    other column (case, sample, objective, ...) is a coordinate along ``scenario``.
     """
     import xarray  # lazy: an optional dependency (the ``xarray`` extra)
 
-    signals = [column for column in frame.columns if column in TIMESERIES_UNITS]
+    units = {**TIMESERIES_UNITS, **dict.fromkeys(THRUST_COLUMNS, "N")}
+    signals = [column for column in frame.columns if column in units]
     labels = [column for column in frame.columns
               if column not in signals and column not in ("scenario", "time_s")]
     dataset = xarray.Dataset.from_dataframe(frame.set_index(["scenario", "time_s"])[signals])
@@ -653,7 +655,7 @@ def timeseries_dataset(frame: pd.DataFrame):
     dataset = dataset.assign_coords({label: ("scenario", per_scenario.loc[
         dataset["scenario"].to_numpy(), label].to_numpy()) for label in labels})
     for signal in signals:
-        dataset[signal].attrs["units"] = TIMESERIES_UNITS[signal]
+        dataset[signal].attrs["units"] = units[signal]
     dataset["time_s"].attrs["units"] = "s"
     return dataset
 

@@ -76,6 +76,22 @@ def test_to_xarray_round_trips_to_the_csv_values(run_result, tmp_path):
                                atol=1e-12)
 
 
+def test_a_thruster_vehicles_thrusts_are_data_variables_in_newtons():
+    """The thrusters' columns of a vehicle with thrusters are signals along (scenario,
+    time_s), in N, not per-scenario labels."""
+    case = br.load_case(CONFIGS / "cases" / "transfer" / "heavy-0.5-30-0.1-tn-lv1.toml")
+    result = br.RunStudy(case.with_overrides(samples=2, duration_s=5.0)).run()
+    frame = result.to_frame()
+    thrusts = [c for c in frame.columns if c.startswith("thrust_")]
+    assert thrusts == ["thrust_1_n", "thrust_2_n", "thrust_3_n", "thrust_4_n"]
+    dataset = result.to_xarray()
+    for column in thrusts:
+        assert dataset[column].dims == ("scenario", "time_s")
+        assert dataset[column].attrs["units"] == "N"
+        back = dataset[column].to_dataframe().reset_index()
+        np.testing.assert_array_equal(back[column], frame[column])
+
+
 def test_metrics_dataset_round_trips_to_the_csv_values(run_result, tmp_path):
     run_result.save(tmp_path)
     csv = pd.read_csv(tmp_path / "metrics.csv", keep_default_na=False, na_values=[""])
