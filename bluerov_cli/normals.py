@@ -15,14 +15,15 @@ batch, the window or the worker.
 - Current, step ``s``: block ``s // 2``, words 0 and 1 for an even step and 2 and 3 for an odd
   one give ``(speed, direction)``; one block serves two steps.
 
-The functions work element by element on uint64 and float64 NumPy arrays (the NumPy engine
-computes a window of steps of every scenario at once; a 32-bit word is held in a uint64) and,
-compiled by :mod:`bluerov_cli._normals_kernels`, on one scenario's numbers in a loop over
-scenarios that vectorises. Both evaluate the same IEEE operations in the same order, so they
-give the same bits: integer arithmetic on uint64 (a 32 x 32-bit product is exact in 64 bits,
-which SIMD units multiply), bit casts between uint64 and float64, and ``+ - * /`` and
-``sqrt``, no calls into the C library (its ``log`` and ``cos`` differ between platforms and do
-not vectorise).
+The functions work element by element on NumPy arrays: stream words and steps uint64, Philox's
+words uint32, normals float64 (the NumPy engine computes a window of steps of every scenario at
+once; NumPy scalars would warn where the key's additions wrap) and, compiled by
+:mod:`bluerov_cli._normals_kernels`, on one scenario's numbers in a loop over scenarios that
+vectorises (numba widens some of the words to uint64: the same values). Both evaluate the
+same IEEE operations in the same order, so they give the same bits: integer arithmetic modulo
+2^32 and 2^64 (a 32 x 32-bit product is exact in 64 bits, which SIMD units multiply), bit
+casts between uint64 and float64, and ``+ - * /`` and ``sqrt``, no calls into the C library
+(its ``log`` and ``cos`` differ between platforms and do not vectorise).
 
 Box-Muller: a pair of 32-bit words ``(w_r, w_a)`` gives ``R cos theta, R sin theta`` with
 ``R = sqrt(-2 ln u)``, ``u = 1 - 2^-32 w_r`` in ``(0, 1]`` (so ``R <= sqrt(64 ln 2) = 6.66``: the

@@ -187,9 +187,14 @@ def test_a_heading_a_whole_turn_away_is_on_its_set_point():
     for key in ("rms_error_tail", "p95_error_after_transient"):
         assert spun[key][0] < 0.004
         np.testing.assert_allclose(spun[key], plain[key], rtol=1e-12)
+    wrapped = np.abs(np.angle(np.exp(1j * (turned - target))))
+    np.testing.assert_allclose(spun["iae"], np.trapezoid(wrapped, t), rtol=1e-12)
+    assert spun["iae"][0] < 0.2 * np.trapezoid(np.abs(turned - target), t)
     assert np.isinf(spun["settling_time_s"][0]) and np.isinf(spun["settling_time_band_s"][0])
     assert spun["overshoot_pct"][0] > 100.0
-    assert np.isfinite(plain["settling_time_s"][0])
+    # the largest error after settling starts at the step's settling time: none for the turn
+    assert np.isnan(spun["max_error_after_settling"][0])
+    assert np.isfinite(plain["settling_time_s"][0]) and plain["max_error_after_settling"][0] < 0.004
 
 
 def test_case_metrics_table_sets_the_band_and_reaches_the_csv(base_case, short_run):

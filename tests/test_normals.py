@@ -187,19 +187,23 @@ def _keys_and_scales(n, seed=5):
     return keys, rng.uniform(0.1, 2.0, size=(3, n))
 
 
-def test_compiled_normals_are_numpys_bits(compiled):
-    """Both kernels on 13 scenarios (SIMD lanes and a scalar remainder) and 30 steps from step
-    995: the bits NumPy computes, for the current's innovations and the packed noise rows;
-    the other packed rows untouched; a zero sigma gives +0.0."""
+@pytest.mark.parametrize(("first", "steps"), [(995, 30), (994, 30), (0, 1), (7, 1), (8, 2),
+                                              (2**33 + 1, 5), (12, 0)])
+def test_compiled_normals_are_numpys_bits(compiled, first, steps):
+    """Both kernels on 13 scenarios (SIMD lanes and a scalar remainder), windows from odd and
+    even steps, of odd and even lengths (one, none, past 2^32 blocks): the bits NumPy computes,
+    for the current's innovations and the packed noise rows; the other packed rows untouched;
+    a zero sigma gives +0.0."""
     keys, scale = _keys_and_scales(13)
     scale[2, 4] = 0.0
-    numpy_innovation, compiled_innovation = np.zeros((30, 2, 13)), np.zeros((30, 2, 13))
-    NUMPY_CURRENT_KERNELS.current_innovations(keys, 995, scale[:2], numpy_innovation)
-    compiled.current_innovations(keys, 995, np.ascontiguousarray(scale[:2]), compiled_innovation)
+    numpy_innovation, compiled_innovation = np.zeros((steps, 2, 13)), np.zeros((steps, 2, 13))
+    NUMPY_CURRENT_KERNELS.current_innovations(keys, first, scale[:2], numpy_innovation)
+    compiled.current_innovations(keys, first, np.ascontiguousarray(scale[:2]),
+                                 compiled_innovation)
     assert np.array_equal(numpy_innovation, compiled_innovation)
-    numpy_packed, compiled_packed = (np.full((30, N_INPUTS, 13), 7.0) for _ in range(2))
-    NUMPY_CURRENT_KERNELS.measurement_noise(keys, 995, scale, numpy_packed)
-    compiled.measurement_noise(keys, 995, scale, compiled_packed)
+    numpy_packed, compiled_packed = (np.full((steps, N_INPUTS, 13), 7.0) for _ in range(2))
+    NUMPY_CURRENT_KERNELS.measurement_noise(keys, first, scale, numpy_packed)
+    compiled.measurement_noise(keys, first, scale, compiled_packed)
     assert np.array_equal(numpy_packed, compiled_packed)
     noise_rows = slice(I_NOISE, I_NOISE + 3)
     assert np.all(np.delete(compiled_packed, np.arange(N_INPUTS)[noise_rows], axis=1) == 7.0)

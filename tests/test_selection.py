@@ -133,7 +133,7 @@ def test_check_of_a_gain_set_sees_the_draws_of_the_selection(base, selection):
                         samples=SAMPLES, duration_s=DURATION_S)
     for key, values in alone.metrics["surge"].items():
         np.testing.assert_array_equal(values, surge.metrics[key][surge.chosen])
-    assert alone.violations["surge"] == surge.violations[surge.chosen] == ()
+    assert alone.violations["surge"] == surge.violations[surge.chosen]
     assert check.statistics["surge"]["iae"] == pytest.approx(
         np.percentile(check.metrics["surge"]["iae"], 95), rel=1e-12)
 

@@ -23,8 +23,12 @@ from bluerov_cli.studies.sweep import SweepStudy
 CONDITIONS = {"current": CurrentModel(1.0, 30.0, 0.1, 30.0), "noise_sigma": (0.001, 0.001, 1e-5),
               "setpoint": (1.0, 1.0, 0.17), "initial_state": (0.0,) * 6, "duration_s": 600.0,
               "dt_s": 0.01, "sample": 3}
-RECORDED_CURRENT_NORMALS = [-0.024307558638247944, 1.7630681329543025]
-RECORDED_NOISE_NORMALS = [0.41443914021883876, 0.2019588308103716, -0.9879105231473132]
+# (speed, direction) and (x, y, yaw) of steps 0 and 1: an even and an odd step, so both halves
+# of a current block and both yaws of a noise pair.
+RECORDED_CURRENT_NORMALS = [[-0.024307558638247944, 1.7630681329543025],
+                            [-1.5717413131960203, 2.1756237119649073]]
+RECORDED_NOISE_NORMALS = [[0.41443914021883876, 0.2019588308103716, -0.9879105231473132],
+                          [-0.047007365200660116, -0.938787033616299, -0.013415625612092141]]
 
 
 def test_stream_keys_of_three_words_are_numpys_spawned_children():
@@ -48,15 +52,16 @@ def test_an_integer_key_is_the_one_word_key_of_bluerov_run():
 
 
 def test_the_current_and_noise_streams_of_the_case_are_recorded():
-    """The first step's normals of sample 0 of the base case's seed (42), recorded once with
+    """The first two steps' normals of sample 0 of the base case's seed (42), recorded once with
     STREAM_VERSION 3: a change of the generator changes every draw and must come with a new
     STREAM_VERSION (and new results)."""
     assert STREAM_VERSION == 3
     current, noise = scenario_stream_keys(42, [0])
-    steps = np.array([[0]], dtype=np.uint64)
-    np.testing.assert_array_equal(np.ravel(current_normals(current[0], current[1], steps)),
-                                  RECORDED_CURRENT_NORMALS)
-    np.testing.assert_array_equal(np.ravel(noise_normals(noise[0], noise[1], steps)),
+    steps = np.array([[0], [1]], dtype=np.uint64)
+    np.testing.assert_array_equal(
+        np.stack(current_normals(current[0], current[1], steps))[:, :, 0].T,
+        RECORDED_CURRENT_NORMALS)
+    np.testing.assert_array_equal(np.stack(noise_normals(noise[0], noise[1], steps))[:, :, 0].T,
                                   RECORDED_NOISE_NORMALS)
 
 
