@@ -26,7 +26,7 @@ from numba.core.compiler_machinery import FunctionPass, register_pass
 from numba.core.typed_passes import NopythonTypeInference
 from numba.extending import overload, register_jitable
 
-from bluerov_cli import dynamics, environment, layout, normals, pid
+from bluerov_cli import dynamics, environment, integrate, layout, normals, pid
 from bluerov_cli.layout import I_CURRENT_X, I_CURRENT_Y, N_INPUTS, N_PARAMETERS, N_STATES, TAU_F
 
 TAU_F0, N_THRUSTS = TAU_F.start, TAU_F.stop - TAU_F.start
@@ -36,8 +36,8 @@ TAU_F0, N_THRUSTS = TAU_F.start, TAU_F.stop - TAU_F.start
 # is a closure over a digest of their sources, and a closure's values are part of its cache key,
 # so an edit there compiles the kernels afresh rather than loading stale ones.
 SOURCES_DIGEST = hashlib.sha256(b"".join(
-    Path(module.__file__).read_bytes() for module in (layout, dynamics, pid, environment, normals)
-)).hexdigest()
+    Path(module.__file__).read_bytes()
+    for module in (layout, dynamics, pid, environment, normals, integrate))).hexdigest()
 
 
 def _keyed_by_sources(build):
@@ -226,6 +226,109 @@ def _rk4_column(x, u, p, h, fossen, thrusters):
     return _stage(x, _sum(k1, k2, 1.0), sixth)
 
 
+@njit(forceinline=True)
+def _switching(x, p, limits, k, thrusters):
+    """The switching functions of the state ``x`` (N_STATES numbers) of column ``k``: those
+    of :meth:`bluerov_cli.engines.ClosedLoop.saturation_margin`, ``|tau_f| - limit`` per axis
+    (``limits`` (N_THRUSTS, n)), or with thrusters (a constant)
+    :func:`bluerov_cli.dynamics.saturation_margins` of the parameters ``p`` of the column."""
+    if thrusters:
+        return margins(x[TAU_F0], x[TAU_F0 + 1], x[TAU_F0 + 2], p, thrusters)
+    return (abs(x[TAU_F0]) - limits[0, k], abs(x[TAU_F0 + 1]) - limits[1, k],
+            abs(x[TAU_F0 + 2]) - limits[2, k])
+
+
+@njit(forceinline=True)
+def _clip_fraction(value):
+    """NumPy's ``clip(value, 0, 1)`` (NaN and -0.0 kept)."""
+    value = 0.0 if value < 0.0 else value
+    return 1.0 if value > 1.0 else value
+
+
+@njit(forceinline=True)
+def _first_crossing(g0, g1):
+    """``(crossed, which, fraction)`` of one column, as :func:`bluerov_cli.integrate._split_step`
+    computes them: whether a switching function changes side over the step, and the first
+    (smallest linear estimate of the fraction of the step; NumPy's ``argmin``, which takes the
+    first NaN) of those that do."""
+    crossed = False
+    which, best = 0, math.inf
+    for i in range(N_THRUSTS):
+        if (g0[i] > 0.0) != (g1[i] > 0.0):  # g0 - g1 is not zero then
+            crossed = True
+            linear = g0[i] / (g0[i] - g1[i])
+        else:
+            linear = math.inf
+        if i == 0 or (not math.isnan(best) and (math.isnan(linear) or linear < best)):
+            which, best = i, linear
+    return crossed, which, best
+
+
+@njit(forceinline=True)
+def _split_column(x, u, p, limits, k, h, fossen, thrusters):
+    """The RK4 step ``h`` of column ``k`` (state ``x``, inputs ``u``, parameters ``p``: its
+    numbers) split where a switching function crosses zero, the operations of
+    :func:`bluerov_cli.integrate._split_step` for one column (the crossing's fraction of the
+    step by the secant method, at most ``MAX_SPLITS`` sub-steps): the same numbers."""
+    current, remaining = x, h
+    for _ in range(integrate.MAX_SPLITS):
+        end = _rk4_column(current, u, p, remaining, fossen, thrusters)
+        g0 = _switching(current, p, limits, k, thrusters)
+        crossed, which, linear = _first_crossing(g0, _switching(end, p, limits, k, thrusters))
+        if not crossed:
+            return end
+        f_prev, g_prev = 0.0, g0[which]
+        fraction = _clip_fraction(linear)
+        for _ in range(integrate.SECANT_ITERATIONS):
+            trial = _rk4_column(current, u, p, fraction * remaining, fossen, thrusters)
+            g = _switching(trial, p, limits, k, thrusters)[which]
+            slope = g - g_prev
+            # NumPy's guess is not finite where the slope is zero: the fraction is kept
+            guess = fraction - g * (fraction - f_prev) / slope if slope != 0.0 else math.nan
+            f_prev, g_prev = fraction, g
+            if math.isfinite(guess):
+                fraction = _clip_fraction(guess)
+        current = _rk4_column(current, u, p, fraction * remaining, fossen, thrusters)
+        remaining = remaining * (1.0 - fraction)
+    return _rk4_column(current, u, p, remaining, fossen, thrusters)
+
+
+@njit(forceinline=True)
+def _split_crossed(current, following, u, p, h, side, limits, fossen, thrusters):
+    """After the step ``h`` of every column from ``current`` to ``following``: the step of each
+    column whose switching functions changed side (``side`` (N_THRUSTS, n) holds their sides
+    before) taken again, split at the crossing (:func:`_split_column`), and its sides after it
+    written into ``side``; as :func:`bluerov_cli.integrate._split_kinked_steps` does."""
+    # Most steps cross none: first a count of the changes alone, as cheap as it can be.
+    changed = 0
+    if thrusters:  # column by column, the margins of the mixing
+        for k in range(following.shape[1]):
+            after = margins(following[TAU_F0, k], following[TAU_F0 + 1, k],
+                            following[TAU_F0 + 2, k], _parameters(p, k), thrusters)
+            for i in range(N_THRUSTS):
+                changed += (after[i] > 0.0) != side[i, k]
+    else:  # row by row, in a loop the compiler vectorises
+        for i in range(N_THRUSTS):
+            thrust, limit, before = following[TAU_F0 + i], limits[i], side[i]
+            for k in range(following.shape[1]):
+                changed += (abs(thrust[k]) - limit[k] > 0.0) != before[k]
+    if not changed:
+        return
+    for k in range(following.shape[1]):
+        params = _parameters(p, k)
+        after = _switching(_state(following, k), params, limits, k, thrusters)
+        crossed = False
+        for i in range(N_THRUSTS):
+            crossed = crossed or ((after[i] > 0.0) != side[i, k])
+        if crossed:
+            end = _split_column(_state(current, k), _inputs(u, k), params, limits, k, h, fossen,
+                                thrusters)
+            _store(following, k, end)
+            after = _switching(end, params, limits, k, thrusters)
+            for i in range(N_THRUSTS):
+                side[i, k] = after[i] > 0.0
+
+
 # Each kernel below is compiled for each kind of batch, ``(fossen, thrusters)``: with or without
 # vehicles of Fossen's general form, and the thruster slots the batch evaluates
 # (:func:`bluerov_cli.dynamics.thruster_slots`, 0 without vehicles with thrusters), constants of
@@ -333,25 +436,24 @@ RK4_STEP = {kind: _rk4_step_entry(SOURCES_DIGEST, which) for which, kind in enum
 
 
 def _rk4_steps(sources, which):
-    thrusters = KINDS[which][1]
+    fossen, thrusters = KINDS[which]
 
     @njit(cache=True)
     def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
         """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x``.
 
-        Step ``j`` holds the inputs ``u_steps[j]`` (N_INPUTS, n). With ``check_side``, the run
-        stops before the first step in which any column's thrust crosses its saturation limit
-        ``limits`` (N_THRUSTS, n): ``side`` (N_THRUSTS, n) holds ``|tau_f| - limit > 0`` before
-        the run, the switching functions of
-        :meth:`bluerov_cli.engines.ClosedLoop.saturation_margin` (with thrusters, those of
-        :func:`bluerov_cli.dynamics.saturation_margins`), so that the caller can take
-        that step split at the kink. ``work`` is a scratch array like ``x``; no two of ``x``,
-        ``u_steps``, ``p`` and ``work`` may share memory.
+        Step ``j`` holds the inputs ``u_steps[j]`` (N_INPUTS, n). With ``check_side``, a
+        column's step in which its thrust crosses its saturation limit ``limits``
+        (N_THRUSTS, n) is taken split at the crossing (:func:`_split_crossed`): ``side``
+        (N_THRUSTS, n) holds ``|tau_f| - limit > 0`` before the run, the switching functions
+        of :meth:`bluerov_cli.engines.ClosedLoop.saturation_margin` (with thrusters, those of
+        :func:`bluerov_cli.dynamics.saturation_margins`), and after it. ``work`` is a scratch
+        array like ``x``; no two of ``x``, ``u_steps``, ``p`` and ``work`` may share memory.
 
         Returns
         -------
         int
-            Steps taken; ``x`` holds the state after them.
+            Steps taken (all of them); ``x`` holds the state after them.
         """
         sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
         current, following = x, work
@@ -370,23 +472,8 @@ def _rk4_steps(sources, which):
                 _step_4(current, u, p, h, following)
             else:
                 _step_5(current, u, p, h, following)
-            if check_side and thrusters:  # column by column, the margins of the mixing
-                changed = 0
-                for k in range(x.shape[1]):
-                    after = margins(following[TAU_F0, k], following[TAU_F0 + 1, k],
-                                    following[TAU_F0 + 2, k], _parameters(p, k), thrusters)
-                    for i in range(N_THRUSTS):
-                        changed += (after[i] > 0.0) != side[i, k]
-                if changed:
-                    break
-            elif check_side:  # row by row, in a loop the compiler vectorises
-                changed = 0
-                for i in range(N_THRUSTS):
-                    thrust, limit, before = following[TAU_F0 + i], limits[i], side[i]
-                    for k in range(x.shape[1]):
-                        changed += (abs(thrust[k]) - limit[k] > 0.0) != before[k]
-                if changed:
-                    break
+            if check_side:
+                _split_crossed(current, following, u, p, h, side, limits, fossen, thrusters)
             current, following = following, current
             taken += 1
         if taken % 2 == 1:  # the state is in the scratch array
@@ -434,8 +521,7 @@ def _rk4_booked_steps(sources, which):
         bookkeeping of each step taken (``_book_step``, the remaining arguments) done here:
         runs of steps between records and checks, without returning to Python.
 
-        Stops, as ``rk4_steps``, before a step that crosses a saturation kink; the caller takes
-        that step, split, and its bookkeeping.
+        Steps that cross a saturation kink are split here, as ``rk4_steps`` splits them.
 
         Returns
         -------

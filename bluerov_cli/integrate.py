@@ -294,9 +294,10 @@ def rk4(f: Backend, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
     A backend that takes runs of steps (:attr:`Backend.takes_runs`) takes them up to the next
     progress report itself, from the ``block`` of packed inputs of the coming steps, with their
     records and divergence checks (:class:`Bookkeeping`): at one scenario these would cost more
-    than the steps, if done here between runs. Any step in which one of its kinks is crossed is
-    taken here, split at the crossing, and booked here. Either way the operations are the same,
-    and so are the results, bit for bit.
+    than the steps, if done here between runs. A backend's run that stops early leaves the next
+    step to be taken here: any step in which one of its kinks is crossed is split at the
+    crossing (:func:`_split_kinked_steps`; the compiled engine splits them in its runs with the
+    same operations). Either way the results are the same, bit for bit.
 
     Parameters
     ----------
@@ -387,11 +388,18 @@ def _split_kinked_steps(f, kinks, t, x, x_next, u, dt, side_before):
 
 
 def _split_step(kinks, f, t, x, u, dt, columns):
-    """Step ``x`` (columns that cross a kink) by ``dt``, split at each crossing found."""
+    """Step ``x`` (columns that cross a kink) by ``dt``, split at each crossing found.
+
+    Each column is done as soon as it crosses no kink in what is left of its step, whatever the
+    other columns do: its result is that of the column alone (as the compiled engine's
+    ``_kernels._split_column``).
+    """
     stages = Stages(x.shape)
     current = x.copy()
     trial = np.empty_like(x)
     end = np.empty_like(x)
+    result = np.empty_like(x)
+    splitting = np.ones(x.shape[1], dtype=bool)  # the columns not done yet
     remaining = np.full(x.shape[1], dt)
     elapsed = np.zeros(x.shape[1])
     for _ in range(MAX_SPLITS):
@@ -399,9 +407,12 @@ def _split_step(kinks, f, t, x, u, dt, columns):
         g0 = kinks.values(current, columns)
         g1 = kinks.values(end, columns)
         cross = (g0 > 0) != (g1 > 0)
-        active = cross.any(axis=0)
+        active = cross.any(axis=0) & splitting
+        finished = splitting & ~active
+        result[:, finished] = end[:, finished]
+        splitting = active
         if not active.any():
-            return end
+            return result
         with np.errstate(divide="ignore", invalid="ignore"):
             linear = np.where(cross, g0 / (g0 - g1), np.inf)
         which = np.argmin(linear, axis=0)
@@ -417,12 +428,12 @@ def _split_step(kinks, f, t, x, u, dt, columns):
             f_prev, g_prev = fraction, g
             fraction = np.where(active & np.isfinite(guess), np.clip(guess, 0.0, 1.0), fraction)
         f.step(t + elapsed, current, u, fraction * remaining, trial, stages)
-        done = ~active
-        current = np.where(done, end, trial)
+        current = np.where(active, trial, end)
         elapsed = elapsed + fraction * remaining
-        remaining = np.where(done, 0.0, remaining * (1.0 - fraction))
+        remaining = np.where(active, remaining * (1.0 - fraction), 0.0)
     f.step(t + elapsed, current, u, remaining, end, stages)
-    return end
+    result[:, splitting] = end[:, splitting]
+    return result
 
 
 def _mark_diverged(x, t, diverged_at):

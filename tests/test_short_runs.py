@@ -81,10 +81,12 @@ def test_booked_kernel_checks_and_records_as_the_integrator(base_case, first_ste
         assert (records[first_step // every + 1] != -1.0).all()
 
 
-def test_booked_kernel_stops_before_a_kinked_step_as_the_plain_one(base_case):
-    """Checking the saturation side, the booked kernel stops before the same step as
-    ``rk4_steps`` (the first in which a thrust crosses its limit), in the same state, having
-    booked the steps before it only."""
+def test_runs_split_the_kinked_steps_as_the_step_by_step_path(base_case):
+    """Checking the saturation side, a run takes every step of its block, those in which a
+    thrust crosses its limit split at the crossing in the compiled loop: the state and the sides
+    after it are those of the generic path's steps one by one (``Backend.step`` and
+    ``integrate._split_kinked_steps``), bit for bit, and the booked kernel's too, with every
+    record made."""
     numba_engine = engines.engine("numba")
     scenarios = _saturating(base_case, 2)
     environment = _environment(scenarios, numba_engine)
@@ -93,24 +95,35 @@ def test_booked_kernel_stops_before_a_kinked_step_as_the_plain_one(base_case):
     x1 = field.step(0.0, x0, environment(0), 0.01, np.empty_like(x0))  # past the first kick
     blocks = environment.block(1)[:200].copy()
     side = field.saturation_margin(x1) > 0
-    plain, booked = x1.copy(), x1.copy()
-    taken = field.runs(plain, blocks, 0.01, side, np.empty_like(plain))
-    assert 10 < taken < len(blocks)  # a thrust reaches its limit within the block
+    reference, reference_side, kinked = x1.copy(), side.copy(), 0
+    for j in range(len(blocks)):
+        t, u = 0.01 * (1 + j), environment(1 + j)
+        after = field.step(t, reference, u, 0.01, np.empty_like(reference))
+        before = reference_side
+        reference_side = integrate._split_kinked_steps(field, field.kinks, t, reference, after,
+                                                       u, 0.01, before)
+        kinked += bool((reference_side != before).any())
+        reference = after
+    assert kinked >= 1  # a thrust reaches its limit within the block
+    plain, plain_side = x1.copy(), side.copy()
+    assert field.runs(plain, blocks, 0.01, plain_side, np.empty_like(plain)) == len(blocks)
+    np.testing.assert_array_equal(plain, reference)
+    np.testing.assert_array_equal(plain_side, reference_side)
     recorder = integrate.Recorder(rows=range(15), every=10, n_steps=201, n_scenarios=2)
     recorder.data[:] = -1.0
     book = integrate.Bookkeeping(0.0, 201, 10, np.full(2, np.nan), recorder)
-    assert field.runs(booked, blocks, 0.01, side, np.empty_like(booked), 1, book) == taken
-    np.testing.assert_array_equal(booked, plain)
-    recorded = (1 + taken) // 10
-    assert (recorder.data[1:recorded + 1] != -1.0).all()
-    assert (recorder.data[recorded + 1:] == -1.0).all()
+    booked, booked_side = x1.copy(), side.copy()
+    assert field.runs(booked, blocks, 0.01, booked_side, np.empty_like(booked), 1,
+                      book) == len(blocks)
+    np.testing.assert_array_equal(booked, reference)
+    assert (recorder.data[1:] != -1.0).all()
 
 
 def test_one_scenario_returns_to_python_once_per_window_of_inputs(base_case, monkeypatch):
     """At one scenario without progress reports, runs of steps come back to Python only at the
-    end of each window of inputs and before each step that crosses a kink; the records and
-    divergence times are those of the generic loop that books every step in NumPy, with
-    progress reports or without."""
+    end of each window of inputs (the steps that cross a kink split in the runs); the records
+    and divergence times are those of the generic loop that books and splits every step in
+    NumPy, with progress reports or without."""
     scenario = replace(base_case.scenarios()[0], duration_s=60.0)
     calls = []
     runs = engines.CompiledClosedLoop.runs
@@ -125,8 +138,8 @@ def test_one_scenario_returns_to_python_once_per_window_of_inputs(base_case, mon
     fast = simulate([scenario])
     windows = scenario.n_steps // BatchEnvironment([scenario.current], np.zeros((3, 1)), seed=0,
                                                    indices=[0], dt=scenario.dt_s).window_steps
-    stopped = sum(taken < asked for asked, taken in calls)
-    assert len(calls) - stopped == windows  # one full run per window, none per record
+    assert all(taken == asked for asked, taken in calls)
+    assert len(calls) == windows  # one full run per window, none per record or kink
     assert len(calls) < scenario.n_steps // scenario.record_every / 10
 
     with_reports = simulate([scenario], progress=lambda done, total: None)

@@ -233,33 +233,37 @@ def test_engines_agree_for_thruster_vehicles(strong_current_scenarios, monkeypat
 
 def test_compiled_runs_split_at_the_mixings_kinks_as_the_step_by_step_path(
         strong_current_scenarios):
-    """Compiled runs of steps stop before a step in which the mixing starts or stops scaling,
-    and the split steps give the same bits as the generic one-step-at-a-time loop; the runs
-    do cross such kinks."""
+    """Compiled runs of steps split, in the compiled loop, the steps in which the mixing starts
+    or stops scaling, and give the same bits as the generic one-step-at-a-time loop, which
+    splits them in NumPy; the runs do cross such kinks."""
     pytest.importorskip("numba")
     numba_engine = engines.engine("numba")
     scenarios = strong_current_scenarios
     n_steps = 3000
 
-    def run(compiled):
+    def run(compiled, monkeypatch):
         field = numba_engine.closed_loop(batch_parameters(scenarios))
         environment = BatchEnvironment([sc.current for sc in scenarios],
                                        np.array([sc.noise_sigma for sc in scenarios]).T,
                                        seed=0, indices=range(len(scenarios)), dt=0.01,
                                        kernels=numba_engine.current_kernels)
-        runs = []
-        compiled_runs = field.runs
+        runs, splits = [], []
+        compiled_runs, split = field.runs, integrate._split_step
         field.runs = lambda *args: runs.append(compiled_runs(*args)) or runs[-1]
         field.takes_runs = compiled
-        outcome = integrate.rk4(field, initial_states(scenarios), t0=0.0, dt=0.01,
-                                n_steps=n_steps, inputs=environment, check_every=10)
-        return outcome, runs, field
+        with monkeypatch.context() as patch:
+            patch.setattr(integrate, "_split_step",
+                          lambda *args: splits.append(args[3].shape[1]) or split(*args))
+            outcome = integrate.rk4(field, initial_states(scenarios), t0=0.0, dt=0.01,
+                                    n_steps=n_steps, inputs=environment, check_every=10)
+        return outcome, runs, splits
 
-    (fast, runs, field), (slow, _, _) = run(True), run(False)
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        (fast, runs, fast_splits), (slow, _, slow_splits) = (run(True, monkeypatch),
+                                                             run(False, monkeypatch))
     np.testing.assert_array_equal(fast.state, slow.state)
-    assert sum(runs) < n_steps  # some steps were left to the split at a kink
-    side = field.saturation_margin(fast.state) > 0
-    assert side.shape == (3, len(scenarios))
+    assert sum(runs) == n_steps and not fast_splits  # every step in the runs, kinks too
+    assert slow_splits  # the step-by-step loop split kinked steps (6, of 9 columns in all)
 
 
 def test_applied_reach_is_the_mixings_and_within_the_optimal_one():
