@@ -171,9 +171,10 @@ class CompiledClosedLoop(ClosedLoop):
 
     def runs(self, x, input_steps, h, side, work, first_step=0, book=None) -> int:
         """Several compiled RK4 steps of every column, in place on ``x``; with ``side``
-        (``saturation_margin(x) > 0``), the run stops before the first step in which a thrust
-        crosses its saturation limit; with ``book``, the steps' records and divergence checks
-        are done in the compiled loop too (see :meth:`bluerov_cli.integrate.Backend.runs`)."""
+        (``saturation_margin(x) > 0``, updated in place), a column's step in which a thrust
+        crosses its saturation limit is split at the crossing in the compiled loop; with
+        ``book``, the steps' records and divergence checks are done there too (see
+        :meth:`bluerov_cli.integrate.Backend.runs`)."""
         if self._apart is None or self._apart[0] is not x or self._apart[1] is not work:
             _check_apart(x, work, input_steps)  # once per pair: runs are short
             self._apart = (x, work)

@@ -241,8 +241,9 @@ class Backend(ABC):
         h : float
             Step [s].
         side : numpy.ndarray of bool, shape (m_kinks, n), or None
-            ``kinks.values(x) > 0``: when given, the run stops before the first step in which
-            a switching function changes sign.
+            ``kinks.values(x) > 0``: when given, a step in which a switching function changes
+            sign is split at the crossing as :func:`_split_kinked_steps` splits it (or the run
+            stops before it, leaving it to :func:`rk4`), and ``side`` is updated in place.
         work : numpy.ndarray, shape (n_states, n)
             Scratch array.
         first_step : int
