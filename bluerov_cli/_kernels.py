@@ -350,8 +350,23 @@ def _column_h_overload(h, k):
     return lambda h, k: h
 
 
+def _kind_kernel(which, **options):
+    """``njit(cache=True, **options)`` of a kernel of the kind ``KINDS[which]``, renamed
+    ``NAME_kindWHICH``. numba names a compiled function after its qualified name and a counter
+    of the process that compiles it: closures of one name compiled and cached by two processes
+    can get the same symbol, and once both are loaded from the cache into one process a call of
+    one runs the other's code (one kind's physics in another's batch). Each kind's kernel has
+    a name of its own."""
+    def compile_kernel(function):
+        function.__name__ = f"{function.__name__}_kind{which}"
+        function.__qualname__ = f"{function.__qualname__}_kind{which}"
+        return njit(cache=True, **options)(function)
+
+    return compile_kernel
+
+
 def _batch_field(sources, fossen, thrusters):
-    @njit(cache=True, pipeline_class=NoAliasCompiler)
+    @_kind_kernel(KINDS.index((fossen, thrusters)), pipeline_class=NoAliasCompiler)
     def batch_field(x, u, p, out):
         """``closed_loop_rates`` of every column of ``x`` (N_STATES, n) into ``out``, with the
         inputs ``u`` (N_INPUTS, n) and the packed parameters ``p`` (N_PARAMETERS, n); no two of
@@ -365,7 +380,7 @@ def _batch_field(sources, fossen, thrusters):
 
 
 def _rk4_step(sources, fossen, thrusters):
-    @njit(cache=True, pipeline_class=NoAliasCompiler)
+    @_kind_kernel(KINDS.index((fossen, thrusters)), pipeline_class=NoAliasCompiler)
     def rk4_step(x, u, p, h, out):
         """One classical RK4 step of every column of ``x`` into ``out``, of ``h`` [s] or of
         ``h[k]`` for column ``k``; no two of the arrays may share memory."""
@@ -386,7 +401,7 @@ _step_0, _step_1, _step_2, _step_3, _step_4, _step_5 = (
 
 
 def _batch_field_entry(sources, which):
-    @njit(cache=True)
+    @_kind_kernel(which)
     def batch_field(x, u, p, out):
         """``_batch_field``'s kernel of kind ``which``, called from compiled code: there LLVM
         vectorises its loop over the scenarios, which it leaves scalar in a kernel called
@@ -409,7 +424,7 @@ def _batch_field_entry(sources, which):
 
 
 def _rk4_step_entry(sources, which):
-    @njit(cache=True)
+    @_kind_kernel(which)
     def rk4_step(x, u, p, h, out):
         """``_rk4_step``'s kernel of kind ``which``, called from compiled code (as
         ``_batch_field_entry``)."""
@@ -438,7 +453,7 @@ RK4_STEP = {kind: _rk4_step_entry(SOURCES_DIGEST, which) for which, kind in enum
 def _rk4_steps(sources, which):
     fossen, thrusters = KINDS[which]
 
-    @njit(cache=True)
+    @_kind_kernel(which)
     def rk4_steps(x, u_steps, p, h, side, check_side, limits, work):
         """Up to ``len(u_steps)`` RK4 steps of every column, in place on ``x``.
 
@@ -514,7 +529,7 @@ def _book_step(x, done, t0, dt, n_steps, check_every, records, rows, record_ever
 
 
 def _rk4_booked_steps(sources, which):
-    @njit(cache=True)
+    @_kind_kernel(which)
     def rk4_booked_steps(x, u_steps, p, h, side, check_side, limits, work, first_step, t0,
                          n_steps, check_every, records, rows, record_every, diverged_at):
         """``rk4_steps`` (same arguments first) of steps ``first_step`` onwards, with the
@@ -535,7 +550,6 @@ def _rk4_booked_steps(sources, which):
             upto = min(end, (done // check_every + 1) * check_every)
             if record_every:
                 upto = min(upto, (done // record_every + 1) * record_every)
-            wanted = upto - done
             run = u_steps[done - first_step:upto - first_step]
             if which == 0:
                 taken = _steps_0(x, run, p, h, side, check_side, limits, work)
@@ -549,9 +563,7 @@ def _rk4_booked_steps(sources, which):
                 taken = _steps_4(x, run, p, h, side, check_side, limits, work)
             else:
                 taken = _steps_5(x, run, p, h, side, check_side, limits, work)
-            done += taken
-            if taken < wanted:  # before a kinked step: between two records and checks
-                break
+            done += taken  # all of the run's steps: rk4_steps splits the kinked ones itself
             _book_step(x, done, t0, h, n_steps, check_every, records, rows, record_every,
                        diverged_at)
         return done - first_step

@@ -346,7 +346,8 @@ def rk4(f: Backend, x0: np.ndarray, *, t0: float, dt: float, n_steps: int,
             booked = False
             if runs:
                 # Steps up to the next report (or the end of the block of inputs), booked by
-                # the backend; a step that crosses a kink is left to the split below.
+                # the backend; a step it leaves (a backend may stop before a kink) is taken
+                # below.
                 upto = n_steps if progress is None else min(
                     n_steps, (done // report_every + 1) * report_every)
                 block = inputs.block(done)[:upto - done]

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import ROOT
 
 from bluerov_cli import engines, integrate
 from bluerov_cli.environment import BatchEnvironment, CurrentModel
@@ -177,3 +178,47 @@ def test_cached_kernels_have_the_same_cache_keys_in_every_process():
             for seed in (1, 2)]
     assert keys[0] == keys[1]
     assert "rk4_booked_steps" in keys[0] and "rk4_steps" in keys[0]
+
+
+KIND_STEPS = """
+import hashlib, sys
+import numpy as np
+from bluerov_cli import _kernels, engines
+from bluerov_cli.config import load_case
+from bluerov_cli.layout import N_INPUTS
+from bluerov_cli.simulate import batch_parameters, initial_states
+for request in sys.argv[1:]:
+    case, order = request.split(":")
+    scenarios = load_case(case).scenarios()[:1] * 3
+    field = engines.engine("numba").closed_loop(batch_parameters(scenarios))
+    x = initial_states(scenarios) + 0.1
+    out = np.empty(x.shape[::-1]).T if order == "F" else np.empty_like(x)
+    _kernels.rk4_step(x, np.zeros((N_INPUTS, 3)), field._packed, np.full(3, 0.01), out,
+                      field._kind)
+    print(request, hashlib.sha256(np.ascontiguousarray(out).tobytes()).hexdigest())
+"""
+
+
+def test_kernels_of_two_kinds_cached_by_two_processes_keep_their_own_code(tmp_path):
+    """The same kernel of two kinds of batch (the paper's vehicle, the Heavy with thrusters),
+    compiled with one signature by two processes into one cache and both loaded by a third:
+    each runs its own physics (the Heavy's step equals its step compiled afresh for another
+    layout of the output). numba names a compiled function by its qualified name and a counter
+    of the process: kernels of one name could share a symbol, and one run the other's code."""
+    import subprocess
+    import sys
+
+    paper = str(ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml")
+    heavy = str(ROOT / "configs" / "cases" / "transfer" / "heavy-1-30-0.1-tn-lv1.toml")
+    environment = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+
+    def run(*requests):
+        done = subprocess.run([sys.executable, "-c", KIND_STEPS, *requests], capture_output=True,
+                              text=True, check=True, env=environment)
+        return dict(line.split() for line in done.stdout.splitlines())
+
+    run(f"{paper}:F")
+    run(f"{heavy}:F")
+    digests = run(f"{paper}:F", f"{heavy}:F", f"{heavy}:C")
+    assert digests[f"{heavy}:F"] == digests[f"{heavy}:C"]
+    assert digests[f"{paper}:F"] != digests[f"{heavy}:F"]
