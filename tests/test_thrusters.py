@@ -231,14 +231,26 @@ def test_engines_agree_for_thruster_vehicles(strong_current_scenarios, monkeypat
     np.testing.assert_array_equal(runs["numba"].data[:, :, 3], alone.data[:, :, 0])
 
 
-def test_compiled_runs_split_at_the_mixings_kinks_as_the_step_by_step_path(
-        strong_current_scenarios):
+@pytest.fixture(scope="module")
+def saturated_heavy_scenarios(base_case):
+    """48 BlueROV2 Heavy scenarios in 1 m/s from every direction: beyond what it holds, its
+    thrusters at the mixing's limit, the noise moving them across it (steps split in two, three
+    and more sub-steps, some up to ``MAX_SPLITS``)."""
+    base = base_case.scenarios()[0]
+    return [replace(base, vehicle=HEAVY, current=CurrentModel(1.0, 7.5 * k, 0.15), sample=k,
+                    duration_s=30.0) for k in range(48)]
+
+
+@pytest.mark.parametrize(("batch", "at_least"), [("strong_current_scenarios", 1),
+                                                 ("saturated_heavy_scenarios", 40)])
+def test_compiled_runs_split_at_the_mixings_kinks_as_the_step_by_step_path(request, batch,
+                                                                           at_least):
     """Compiled runs of steps split, in the compiled loop, the steps in which the mixing starts
     or stops scaling, and give the same bits as the generic one-step-at-a-time loop, which
-    splits them in NumPy; the runs do cross such kinks."""
+    splits them in NumPy; the runs do cross such kinks (``at_least`` columns' steps split)."""
     pytest.importorskip("numba")
     numba_engine = engines.engine("numba")
-    scenarios = strong_current_scenarios
+    scenarios = request.getfixturevalue(batch)
     n_steps = 3000
 
     def run(compiled, monkeypatch):
@@ -263,7 +275,7 @@ def test_compiled_runs_split_at_the_mixings_kinks_as_the_step_by_step_path(
                                                              run(False, monkeypatch))
     np.testing.assert_array_equal(fast.state, slow.state)
     assert sum(runs) == n_steps and not fast_splits  # every step in the runs, kinks too
-    assert slow_splits  # the step-by-step loop split kinked steps (6, of 9 columns in all)
+    assert sum(slow_splits) >= at_least  # columns whose steps the step-by-step loop split
 
 
 def test_applied_reach_is_the_mixings_and_within_the_optimal_one():
