@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 # Philox4x32 multipliers and Weyl key increments (Random123, philox.h: PHILOX_M4x32_0/1,
-# PHILOX_W32_0/1); round i adds i increments to the key, modulo 2^32.
+# PHILOX_W32_0/1); round i (from 0) adds i increments to the key, modulo 2^32.
 PHILOX_M0, PHILOX_M1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
 PHILOX_W0, PHILOX_W1 = 0x9E3779B9, 0xBB67AE85
 _BUMP0, _BUMP1 = (tuple(np.uint32(i * w % 2**32) for i in range(10))
@@ -97,8 +97,7 @@ def philox4x32(c0, c1, c2, c3, k0, k1):
     by the Weyl increments between them, modulo 2^32 (a loop of constant length, which the
     compiler unrolls, so that the loop over scenarios around it is the innermost one and
     vectorises)."""
-    c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, k0, k1)
-    for bump0, bump1 in zip(_BUMP0[1:], _BUMP1[1:]):
+    for bump0, bump1 in zip(_BUMP0, _BUMP1):  # round i: the key plus i increments
         c0, c1, c2, c3 = philox_round(c0, c1, c2, c3, np.uint32(k0 + bump0),
                                       np.uint32(k1 + bump1))
     return c0, c1, c2, c3
