@@ -122,8 +122,8 @@ def _step(records: dict, axis: str, done: dict) -> dict:
 
 def _tracking(records: dict, axis: str, done: dict) -> dict:
     r = records[axis]
-    return tracking_metrics(r.t, r.error(), np.zeros_like(r.target),
-                            settling_time=done["settling_time_s"], tail_s=final_window_s(r.t))
+    return tracking_metrics(r.t, r.error(), settling_time=done["settling_time_s"],
+                            tail_s=final_window_s(r.t))
 
 
 def _saturation(records: dict, axis: str, done: dict) -> dict:

@@ -112,17 +112,16 @@ def step_metrics(t, y, final, *, initial=None):
     return out
 
 
-def tracking_metrics(t, y, setpoint, *, settling_time=None, tail_s=100.0):
+def tracking_metrics(t, error, *, settling_time=None, tail_s=100.0):
     """Time-domain error metrics of trajectories holding a set-point.
 
     Parameters
     ----------
     t : numpy.ndarray, shape (n_t,)
         Sample times [s].
-    y : numpy.ndarray, shape (n_t, n)
-        Trajectories [m or rad].
-    setpoint : numpy.ndarray, shape (n,)
-        Set-point of each trajectory.
+    error : numpy.ndarray, shape (n_t, n)
+        Each trajectory's error from its set-point [m or rad] (a heading's taken the short way:
+        :meth:`bluerov_cli.metric_registry.AxisRecord.error`).
     settling_time : numpy.ndarray, shape (n,), optional
         Settling times [s] after which ``max_error_after_settling`` is taken (NaN if ``inf``).
     tail_s : float
@@ -135,7 +134,7 @@ def tracking_metrics(t, y, setpoint, *, settling_time=None, tail_s=100.0):
         last ``tail_s`` seconds [unit]) and, with ``settling_time``, ``max_error_after_settling``.
     """
     t = np.asarray(t, dtype=float)
-    error = np.abs(np.asarray(y, dtype=float) - np.asarray(setpoint, dtype=float))
+    error = np.abs(np.asarray(error, dtype=float))
     # Sums along a contiguous last axis, one trajectory per row: numpy then adds each row the
     # same way (pairwise) whatever the number of trajectories, so a scenario's IAE and RMS do
     # not depend on its batch.
