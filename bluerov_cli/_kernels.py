@@ -3,12 +3,13 @@
 Imported only when numba is installed and the ``numba`` engine is in use. It compiles the one
 copy of the physics, :func:`bluerov_cli.dynamics.closed_loop_rates` (not a second one), for the
 numbers of one scenario, and the kernels below loop over the scenarios with it. LLVM vectorises
-those loops, four scenarios per AVX2 instruction, because
+those loops, eight scenarios at a time (two AVX2 registers of four, :data:`VECTOR_LANES`), because
 
 * the rates keep a scenario's numbers in registers (tuples, no arrays of their own);
 * cos and sin are a polynomial (:func:`cos_sin`) instead of calls into the C library;
 * the kernels are compiled with their array arguments declared not to overlap
-  (:class:`NoAliasCompiler`), which their callers guarantee.
+  (:class:`NoAliasCompiler`), which their callers guarantee;
+* they are compiled with the vectoriser told how many lanes to use (:class:`KernelCompiler`).
 
 The vector lanes and the scalar remainder of a loop perform the same IEEE operations (no
 fast-math, so no fused multiply-adds), so a scenario gives the same bits wherever it falls in a
@@ -17,8 +18,10 @@ batch. Compiled code is cached on disk by numba, so only the first run pays for 
 
 import hashlib
 import math
+from contextlib import contextmanager
 from pathlib import Path
 
+import llvmlite.binding as llvm
 import numpy as np
 from numba import njit, types
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
@@ -31,13 +34,24 @@ from bluerov_cli.layout import I_CURRENT_X, I_CURRENT_Y, N_INPUTS, N_PARAMETERS,
 
 TAU_F0, N_THRUSTS = TAU_F.start, TAU_F.stop - TAU_F.start
 
+VECTOR_LANES = 8
+"""Scenarios the kernels' loops take at a time: LLVM's loop vectoriser is told to use 8 lanes.
+Its cost model picks 4 float64 lanes (one AVX2 register) and no interleaving for loop bodies as
+long as these; with 8 (two registers a value) two groups of four scenarios are in flight at
+once, so each one's chains of dependent divisions, square roots and products wait less. The
+loops' results are the same bits at any width (lanes and scalar remainder perform the same IEEE
+operations). Measured on AVX2 (README "Engine"): the engine 15-20 % cheaper per scenario-step,
+its normals 25 %."""
+
 # numba's disk cache notices edits to this file only, not to what a kernel compiles from other
 # files (its documented limitation): each cached kernel that compiles the layout or the physics
 # is a closure over a digest of their sources, and a closure's values are part of its cache key,
-# so an edit there compiles the kernels afresh rather than loading stale ones.
+# so an edit there compiles the kernels afresh rather than loading stale ones; the digest also
+# holds the vectoriser's lanes, so that kernels cached with other lanes are not loaded.
 SOURCES_DIGEST = hashlib.sha256(b"".join(
     Path(module.__file__).read_bytes()
-    for module in (layout, dynamics, pid, environment, normals, integrate))).hexdigest()
+    for module in (layout, dynamics, pid, environment, normals, integrate))
+    + f"lanes {VECTOR_LANES}".encode()).hexdigest()
 
 
 def _keyed_by_sources(build):
@@ -62,17 +76,50 @@ class _ArgumentsDoNotAlias(FunctionPass):
         return False
 
 
-class NoAliasCompiler(CompilerBase):
-    """numba's nopython pipeline, with the kernel's array arguments declared not to overlap.
+_WIDENED = [0]  # compilations under way with the lanes set: a kernel compiles its callees
+
+
+@contextmanager
+def _vector_lanes(lanes: int):
+    """LLVM's loop vectoriser set to ``lanes`` (its ``-force-vector-width``) while the kernels
+    compile, nested compilations included, and back to its own choice (0) after them."""
+    if _WIDENED[0] == 0:
+        llvm.set_option("", f"--force-vector-width={lanes}")
+    _WIDENED[0] += 1
+    try:
+        yield
+    finally:
+        _WIDENED[0] -= 1
+        if _WIDENED[0] == 0:
+            llvm.set_option("", "--force-vector-width=0")
+
+
+class KernelCompiler(CompilerBase):
+    """numba's nopython pipeline, with the loops vectorised :data:`VECTOR_LANES` lanes wide
+    (numba compiles under its global lock, so no other compilation sees the setting)."""
+
+    def define_pipelines(self):
+        pipeline = DefaultPassBuilder.define_nopython_pipeline(self.state)
+        self._add_passes(pipeline)
+        pipeline.finalize()
+        return [pipeline]
+
+    def _add_passes(self, pipeline):
+        """Passes of a kind of kernel added to the pipeline (none here)."""
+
+    def _compile_core(self):
+        with _vector_lanes(VECTOR_LANES):
+            return super()._compile_core()
+
+
+class NoAliasCompiler(KernelCompiler):
+    """:class:`KernelCompiler`, with the kernel's array arguments declared not to overlap.
 
     A kernel compiled with it must never be given two arrays that share memory.
     """
 
-    def define_pipelines(self):
-        pipeline = DefaultPassBuilder.define_nopython_pipeline(self.state)
+    def _add_passes(self, pipeline):
         pipeline.add_pass_after(_ArgumentsDoNotAlias, NopythonTypeInference)
-        pipeline.finalize()
-        return [pipeline]
 
 
 # pi/2 in three parts of 33, 33 and 53 bits (fdlibm e_rem_pio2.c: pio2_1, pio2_2, pio2_3): for
@@ -360,7 +407,7 @@ def _kind_kernel(which, **options):
     def compile_kernel(function):
         function.__name__ = f"{function.__name__}_kind{which}"
         function.__qualname__ = f"{function.__qualname__}_kind{which}"
-        return njit(cache=True, **options)(function)
+        return njit(cache=True, **{"pipeline_class": KernelCompiler, **options})(function)
 
     return compile_kernel
 
@@ -502,7 +549,7 @@ RK4_STEPS = {kind: _rk4_steps(SOURCES_DIGEST, which) for which, kind in enumerat
 _steps_0, _steps_1, _steps_2, _steps_3, _steps_4, _steps_5 = RK4_STEPS.values()  # globals
 
 
-@njit(cache=True)
+@njit(cache=True, pipeline_class=KernelCompiler)
 def _book_step(x, done, t0, dt, n_steps, check_every, records, rows, record_every,
                diverged_at):
     """The bookkeeping after step ``done`` of a run, as :func:`bluerov_cli.integrate.rk4`
@@ -576,7 +623,7 @@ RK4_BOOKED_STEPS = {kind: _rk4_booked_steps(SOURCES_DIGEST, which)
 
 
 def _batch_margins(sources):
-    @njit(cache=True)
+    @njit(cache=True, pipeline_class=KernelCompiler)
     def batch_margins(x, p, slots, out):
         """:func:`bluerov_cli.dynamics.saturation_margins` of every column of ``x``
         (N_STATES, n) of a batch with thrusters into ``out`` (N_THRUSTS, n), with the packed

@@ -20,14 +20,15 @@ from numba import njit, types
 from numba.extending import intrinsic, overload, register_jitable
 
 from bluerov_cli import layout, normals
-from bluerov_cli._kernels import NoAliasCompiler
+from bluerov_cli._kernels import VECTOR_LANES, NoAliasCompiler
 from bluerov_cli.layout import I_NOISE
 
 # numba's disk cache notices edits to this file only: the kernels are closures over a digest of
 # the modules they compile (the numbers and the rows of the layout), a part of their cache key
 # (as in bluerov_cli._kernels).
 SOURCES_DIGEST = hashlib.sha256(b"".join(
-    Path(module.__file__).read_bytes() for module in (normals, layout))).hexdigest()
+    Path(module.__file__).read_bytes() for module in (normals, layout))
+    + f"lanes {VECTOR_LANES}".encode()).hexdigest()
 
 
 @intrinsic
