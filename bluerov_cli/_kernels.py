@@ -18,6 +18,10 @@ batch. Compiled code is cached on disk by numba, so only the first run pays for 
 
 import hashlib
 import math
+import os
+import re
+import sys
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -78,20 +82,59 @@ class _ArgumentsDoNotAlias(FunctionPass):
 
 _WIDENED = [0]  # compilations under way with the lanes set: a kernel compiles its callees
 
+_VECTORISER_REMARK = re.compile(rb"^remark: [^\n]*loop not vectori[sz]ed[^\n]*(?:\n|$)",
+                                re.MULTILINE)
+
 
 @contextmanager
 def _vector_lanes(lanes: int):
     """LLVM's loop vectoriser set to ``lanes`` (its ``-force-vector-width``) while the kernels
-    compile, nested compilations included, and back to its own choice (0) after them."""
-    if _WIDENED[0] == 0:
+    compile, nested compilations included, and back to its own choice (0) after them.
+
+    With the width forced, LLVM writes a remark to the standard error for every loop it cannot
+    vectorise (the steps' loops, the bookkeeping's), whatever the remark options say; those
+    lines are dropped, and whatever else was written meanwhile is passed on once the
+    compilation ends.
+    """
+    if _WIDENED[0] > 0:
+        _WIDENED[0] += 1
+        try:
+            yield
+        finally:
+            _WIDENED[0] -= 1
+        return
+    with _without_vectoriser_remarks():
         llvm.set_option("", f"--force-vector-width={lanes}")
-    _WIDENED[0] += 1
-    try:
-        yield
-    finally:
-        _WIDENED[0] -= 1
-        if _WIDENED[0] == 0:
+        _WIDENED[0] = 1
+        try:
+            yield
+        finally:
+            _WIDENED[0] = 0
             llvm.set_option("", "--force-vector-width=0")
+
+
+@contextmanager
+def _without_vectoriser_remarks():
+    """The standard error (file descriptor 2, where LLVM writes) held in a file meanwhile, then
+    passed on without LLVM's remarks that a loop was not vectorised."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no standard error to hold
+        yield
+        return
+    with tempfile.TemporaryFile() as held:
+        sys.stderr.flush()
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            held.seek(0)
+            text = memoryview(_VECTORISER_REMARK.sub(b"", held.read()))
+            while text:
+                text = text[os.write(2, text):]
 
 
 class KernelCompiler(CompilerBase):

@@ -1,5 +1,6 @@
 """The kernels' compiler: loops vectorised VECTOR_LANES lanes wide, and only the kernels' own."""
 
+import os
 import re
 from collections import Counter
 
@@ -78,3 +79,23 @@ def test_a_kernel_compiling_its_callee_keeps_its_lanes_and_a_failed_compilation_
         _compiled(wrong, pipeline_class=KernelCompiler)
     assert _kernels._WIDENED == [0]
     assert _vectors(_compiled(_copy(_loop))[1]) == before
+
+
+def _searching(x, out):
+    for k in range(x.shape[0]):  # an early exit: a loop LLVM cannot vectorise
+        if x[k] < 0.0:
+            break
+        out[k] = x[k]
+
+
+def test_llvms_remarks_on_loops_it_could_not_vectorise_are_not_shown_and_the_rest_is(capfd):
+    capfd.readouterr()
+    kernel, _ = _compiled(_searching, pipeline_class=KernelCompiler)
+    x, out = np.array([1.0, 2.0, -1.0, 3.0]), np.zeros(4)
+    kernel(x, out)
+    np.testing.assert_array_equal(out, [1.0, 2.0, 0.0, 0.0])
+    assert "remark" not in capfd.readouterr().err
+    with _kernels._without_vectoriser_remarks():
+        os.write(2, b"before\nremark: <unknown>:0:0: loop not vectorized: a reason\n"
+                    b"remark: <unknown>:0:0: loop not vectorized: another\nafter\n")
+    assert capfd.readouterr().err == "before\nafter\n"
