@@ -3,7 +3,8 @@
 Imported only when numba is installed and the ``numba`` engine is in use. It compiles the one
 copy of the physics, :func:`bluerov_cli.dynamics.closed_loop_rates` (not a second one), for the
 numbers of one scenario, and the kernels below loop over the scenarios with it. LLVM vectorises
-those loops, eight scenarios at a time (two AVX2 registers of four, :data:`VECTOR_LANES`), because
+those loops (eight scenarios at a time on AVX2, two registers of four: :data:`VECTOR_LANES`),
+because
 
 * the rates keep a scenario's numbers in registers (tuples, no arrays of their own);
 * cos and sin are a polynomial (:func:`cos_sin`) instead of calls into the C library;
@@ -23,6 +24,7 @@ import re
 import sys
 import tempfile
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 
 import llvmlite.binding as llvm
@@ -38,20 +40,26 @@ from bluerov_cli.layout import I_CURRENT_X, I_CURRENT_Y, N_INPUTS, N_PARAMETERS,
 
 TAU_F0, N_THRUSTS = TAU_F.start, TAU_F.stop - TAU_F.start
 
-VECTOR_LANES = 8
-"""Scenarios the kernels' loops take at a time: LLVM's loop vectoriser is told to use 8 lanes.
-Its cost model picks 4 float64 lanes (one AVX2 register) and no interleaving for loop bodies as
-long as these; with 8 (two registers a value) two groups of four scenarios are in flight at
-once, so each one's chains of dependent divisions, square roots and products wait less. The
-loops' results are the same bits at any width (lanes and scalar remainder perform the same IEEE
-operations). Measured on AVX2 (README "Engine"): the engine 15-20 % cheaper per scenario-step,
-its normals 25 %."""
+def _vector_lanes_of_host() -> int:
+    """8 on a processor with AVX2, else 0 (LLVM's own choice): see :data:`VECTOR_LANES`."""
+    return 8 if llvm.get_host_cpu_features().get("avx2", False) else 0
+
+
+VECTOR_LANES = _vector_lanes_of_host()
+"""Scenarios the kernels' loops take at a time (0: as many as LLVM chooses). On AVX2, LLVM's
+cost model picks 4 float64 lanes (one register) and no interleaving for loop bodies as long as
+these; with 8 (two registers a value) two groups of four scenarios are in flight at once, so
+each one's chains of dependent divisions, square roots and products wait less: measured
+(README "Engine"), the engine 10-20 % cheaper per scenario-step, its normals 25 %. Elsewhere
+(not measured: 8 float64 are four registers of 128-bit vector units) LLVM chooses. The width
+changes no number: lanes and scalar remainder perform the same IEEE operations, and the
+kernels are compiled with floating-point reductions kept in order (:func:`_vector_lanes`)."""
 
 # numba's disk cache notices edits to this file only, not to what a kernel compiles from other
 # files (its documented limitation): each cached kernel that compiles the layout or the physics
 # is a closure over a digest of their sources, and a closure's values are part of its cache key,
 # so an edit there compiles the kernels afresh rather than loading stale ones; the digest also
-# holds the vectoriser's lanes, so that kernels cached with other lanes are not loaded.
+# holds the vectoriser's lanes, which depend on the processor, not on a file.
 SOURCES_DIGEST = hashlib.sha256(b"".join(
     Path(module.__file__).read_bytes()
     for module in (layout, dynamics, pid, environment, normals, integrate))
@@ -80,7 +88,7 @@ class _ArgumentsDoNotAlias(FunctionPass):
         return False
 
 
-_WIDENED = [0]  # compilations under way with the lanes set: a kernel compiles its callees
+_LANES_DEPTH = [0]  # compilations under way with the lanes set: a kernel compiles its callees
 
 _VECTORISER_REMARK = re.compile(rb"^remark: [^\n]*loop not vectori[sz]ed[^\n]*(?:\n|$)",
                                 re.MULTILINE)
@@ -89,34 +97,44 @@ _VECTORISER_REMARK = re.compile(rb"^remark: [^\n]*loop not vectori[sz]ed[^\n]*(?
 @contextmanager
 def _vector_lanes(lanes: int):
     """LLVM's loop vectoriser set to ``lanes`` (its ``-force-vector-width``) while the kernels
-    compile, nested compilations included, and back to its own choice (0) after them.
+    compile, nested compilations included (their callees, numba's own helpers compiled on the
+    way), and back to LLVM's own choice (0) after them; ``lanes`` 0 changes nothing.
 
-    With the width forced, LLVM writes a remark to the standard error for every loop it cannot
-    vectorise (the steps' loops, the bookkeeping's), whatever the remark options say; those
-    lines are dropped, and whatever else was written meanwhile is passed on once the
-    compilation ends.
+    A forced width also lets the vectoriser reorder floating-point sums (LLVM's
+    ``-hints-allow-reordering``, on by default): that is turned off meanwhile, so that a
+    reduction keeps its order and its bits. And with the width forced LLVM writes a remark to
+    the standard error for every loop it cannot vectorise (the steps' loops, the
+    bookkeeping's), whatever the remark options say: those lines are dropped
+    (:func:`_without_vectoriser_remarks`).
     """
-    if _WIDENED[0] > 0:
-        _WIDENED[0] += 1
+    if lanes == 0:
+        yield
+        return
+    if _LANES_DEPTH[0] > 0:
+        _LANES_DEPTH[0] += 1
         try:
             yield
         finally:
-            _WIDENED[0] -= 1
+            _LANES_DEPTH[0] -= 1
         return
     with _without_vectoriser_remarks():
         llvm.set_option("", f"--force-vector-width={lanes}")
-        _WIDENED[0] = 1
+        llvm.set_option("", "--hints-allow-reordering=false")
+        _LANES_DEPTH[0] = 1
         try:
             yield
         finally:
-            _WIDENED[0] = 0
+            _LANES_DEPTH[0] = 0
             llvm.set_option("", "--force-vector-width=0")
+            llvm.set_option("", "--hints-allow-reordering=true")
 
 
 @contextmanager
 def _without_vectoriser_remarks():
     """The standard error (file descriptor 2, where LLVM writes) held in a file meanwhile, then
-    passed on without LLVM's remarks that a loop was not vectorised."""
+    passed on without LLVM's remarks that a loop was not vectorised. What others write to it
+    meanwhile (another thread, a warning) comes out when the compilation ends, and is lost if
+    the process dies in it."""
     try:
         saved = os.dup(2)
     except OSError:  # no standard error to hold
@@ -139,7 +157,8 @@ def _without_vectoriser_remarks():
 
 class KernelCompiler(CompilerBase):
     """numba's nopython pipeline, with the loops vectorised :data:`VECTOR_LANES` lanes wide
-    (numba compiles under its global lock, so no other compilation sees the setting)."""
+    (:func:`_vector_lanes`; numba compiles under its global lock, so the setting reaches only
+    this compilation and those nested in it)."""
 
     def define_pipelines(self):
         pipeline = DefaultPassBuilder.define_nopython_pipeline(self.state)
@@ -153,6 +172,11 @@ class KernelCompiler(CompilerBase):
     def _compile_core(self):
         with _vector_lanes(VECTOR_LANES):
             return super()._compile_core()
+
+
+inlined = partial(njit, forceinline=True, pipeline_class=KernelCompiler)
+"""``njit`` of a function the kernels call and LLVM inlines in them (``@inlined``,
+``@inlined(error_model=...)``, ``inlined(function)``)."""
 
 
 class NoAliasCompiler(KernelCompiler):
@@ -242,9 +266,9 @@ register_jitable(dynamics.fossen_rates)
 for _function in (dynamics.thruster_command, dynamics.mixing_ratio, dynamics.allocated_force,
                   dynamics.thruster_force):
     register_jitable(inline="always")(_function)
-rates = njit(forceinline=True)(dynamics.closed_loop_rates)
-margins = njit(forceinline=True)(dynamics.saturation_margins)
-current_step = njit(forceinline=True)(environment.current_step)
+rates = inlined(dynamics.closed_loop_rates)
+margins = inlined(dynamics.saturation_margins)
+current_step = inlined(environment.current_step)
 
 
 @_keyed_by_sources
@@ -271,7 +295,7 @@ def _unrolled(source: str):
     namespace = {}
     exec(source, namespace)  # the source is built below from the layout, never from input
     (function,) = (value for name, value in namespace.items() if name != "__builtins__")
-    return njit(forceinline=True)(function)
+    return inlined(function)
 
 
 def _tuple(size: int, item: str) -> str:
@@ -298,7 +322,7 @@ _sum = _unrolled(
 _sum.__doc__ = "``(a + b) factor`` of N_STATES numbers (``factor`` 1 or 2: exact)."
 
 
-@njit(forceinline=True)
+@inlined
 def _rk4_column(x, u, p, h, fossen, thrusters):
     """One classical RK4 step of one scenario's state ``x`` (N_STATES numbers).
 
@@ -316,7 +340,7 @@ def _rk4_column(x, u, p, h, fossen, thrusters):
     return _stage(x, _sum(k1, k2, 1.0), sixth)
 
 
-@njit(forceinline=True)
+@inlined
 def _switching(x, p, limits, k, thrusters):
     """The switching functions of the state ``x`` (N_STATES numbers) of column ``k``: those
     of :meth:`bluerov_cli.engines.ClosedLoop.saturation_margin`, ``|tau_f| - limit`` per axis
@@ -328,14 +352,14 @@ def _switching(x, p, limits, k, thrusters):
             abs(x[TAU_F0 + 2]) - limits[2, k])
 
 
-@njit(forceinline=True)
+@inlined
 def _clip_fraction(value):
     """NumPy's ``clip(value, 0, 1)`` (NaN and -0.0 kept)."""
     value = 0.0 if value < 0.0 else value
     return 1.0 if value > 1.0 else value
 
 
-@njit(forceinline=True)
+@inlined
 def _first_crossing(g0, g1):
     """``(crossed, which, fraction)`` of one column, as :func:`bluerov_cli.integrate._split_step`
     computes them: whether a switching function changes side over the step, and the first
@@ -354,7 +378,7 @@ def _first_crossing(g0, g1):
     return crossed, which, best
 
 
-@njit(forceinline=True)
+@inlined
 def _split_column(x, u, p, limits, k, h, fossen, thrusters):
     """The RK4 step ``h`` of column ``k`` (state ``x``, inputs ``u``, parameters ``p``: its
     numbers) split where a switching function crosses zero, the operations of
@@ -383,7 +407,7 @@ def _split_column(x, u, p, limits, k, h, fossen, thrusters):
     return _rk4_column(current, u, p, remaining, fossen, thrusters)
 
 
-@njit(forceinline=True)
+@inlined
 def _split_crossed(current, following, u, p, h, side, limits, fossen, thrusters):
     """After the step ``h`` of every column from ``current`` to ``following``: the step of each
     column whose switching functions changed side (``side`` (N_THRUSTS, n) holds their sides
@@ -441,12 +465,12 @@ def _column_h_overload(h, k):
 
 
 def _kind_kernel(which, **options):
-    """``njit(cache=True, **options)`` of a kernel of the kind ``KINDS[which]``, renamed
-    ``NAME_kindWHICH``. numba names a compiled function after its qualified name and a counter
-    of the process that compiles it: closures of one name compiled and cached by two processes
-    can get the same symbol, and once both are loaded from the cache into one process a call of
-    one runs the other's code (one kind's physics in another's batch). Each kind's kernel has
-    a name of its own."""
+    """``njit(cache=True, pipeline_class=KernelCompiler, **options)`` of a kernel of the kind
+    ``KINDS[which]``, renamed ``NAME_kindWHICH``. numba names a compiled function after its
+    qualified name and a counter of the process that compiles it: closures of one name compiled
+    and cached by two processes can get the same symbol, and once both are loaded from the cache
+    into one process a call of one runs the other's code (one kind's physics in another's
+    batch). Each kind's kernel has a name of its own."""
     def compile_kernel(function):
         function.__name__ = f"{function.__name__}_kind{which}"
         function.__qualname__ = f"{function.__qualname__}_kind{which}"

@@ -19,15 +19,16 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic, overload, register_jitable
 
-from bluerov_cli import layout, normals
-from bluerov_cli._kernels import VECTOR_LANES, NoAliasCompiler
+from bluerov_cli import _kernels, layout, normals
+from bluerov_cli._kernels import VECTOR_LANES, NoAliasCompiler, inlined
 from bluerov_cli.layout import I_NOISE
 
 # numba's disk cache notices edits to this file only: the kernels are closures over a digest of
-# the modules they compile (the numbers and the rows of the layout), a part of their cache key
-# (as in bluerov_cli._kernels).
+# the modules they compile (the numbers and the rows of the layout) and of the one that compiles
+# them (its compiler, and the vectoriser's lanes, which depend on the processor), a part of their
+# cache key (as in bluerov_cli._kernels).
 SOURCES_DIGEST = hashlib.sha256(b"".join(
-    Path(module.__file__).read_bytes() for module in (normals, layout))
+    Path(module.__file__).read_bytes() for module in (normals, layout, _kernels))
     + f"lanes {VECTOR_LANES}".encode()).hexdigest()
 
 
@@ -85,14 +86,14 @@ for _function in (normals.philox_round, normals.philox4x32, normals.block_words,
                   normals.log_unit, normals.box_muller, normals._pick, normals._odd_mask,
                   normals.noise_position_normals, normals.noise_yaw_normals):
     register_jitable(_function)
-current_normals = njit(forceinline=True)(normals.current_normals)
-current_normals_of_two_steps = njit(forceinline=True)(normals.current_normals_of_two_steps)
-noise_normals = njit(forceinline=True)(normals.noise_normals)
-noise_position_normals = njit(forceinline=True)(normals.noise_position_normals)
-noise_yaw_normals = njit(forceinline=True)(normals.noise_yaw_normals)
+current_normals = inlined(normals.current_normals)
+current_normals_of_two_steps = inlined(normals.current_normals_of_two_steps)
+noise_normals = inlined(normals.noise_normals)
+noise_position_normals = inlined(normals.noise_position_normals)
+noise_yaw_normals = inlined(normals.noise_yaw_normals)
 
 
-@njit(forceinline=True)
+@inlined
 def _pairs_of_steps(first_step, n_steps):
     """``(lead, end)``: the window's rows from ``lead`` (1 when its first step is odd, the
     second of a pair) to ``end`` are whole pairs of steps (even, odd); a row at ``end`` is an
@@ -101,7 +102,7 @@ def _pairs_of_steps(first_step, n_steps):
     return lead, lead + (n_steps - lead) // 2 * 2
 
 
-@njit(forceinline=True, error_model="numpy")
+@inlined(error_model="numpy")
 def _current_innovations_of_step(keys, step, scale, innovation, j):
     for k in range(keys.shape[1]):
         speed, direction = current_normals(keys[0, k], keys[1, k], np.uint64(step))
@@ -109,7 +110,7 @@ def _current_innovations_of_step(keys, step, scale, innovation, j):
         innovation[j, 1, k] = direction * scale[1, k]
 
 
-@njit(forceinline=True, error_model="numpy")
+@inlined(error_model="numpy")
 def _measurement_noise_of_step(keys, step, sigma, packed, j):
     for k in range(keys.shape[1]):
         x, y, yaw = noise_normals(keys[0, k], keys[1, k], np.uint64(step))

@@ -1,4 +1,5 @@
-"""The kernels' compiler: loops vectorised VECTOR_LANES lanes wide, and only the kernels' own."""
+"""The kernels' compiler: loops vectorised VECTOR_LANES lanes wide (on AVX2), sums kept in
+order, and only the kernels' own compilations affected."""
 
 import os
 import re
@@ -9,8 +10,10 @@ import pytest
 
 numba = pytest.importorskip("numba")
 
-from bluerov_cli import _kernels  # noqa: E402
+from bluerov_cli import _kernels, _normals_kernels  # noqa: E402
 from bluerov_cli._kernels import VECTOR_LANES, KernelCompiler, NoAliasCompiler  # noqa: E402
+
+widened = pytest.mark.skipif(VECTOR_LANES == 0, reason="LLVM chooses the lanes on this processor")
 
 
 def _loop(x, out):
@@ -37,12 +40,13 @@ def _vectors(ir: str) -> Counter:
     return Counter(re.findall(r"<\d+ x double>", ir))
 
 
-def _lanes_multiplying_by(ir: str, factor: str) -> set:
-    """The vector widths of the products by the constant ``factor`` (LLVM's spelling, e.g.
-    ``5.000000e-01``) in LLVM IR."""
+def _lanes_multiplying_by(ir: str, factor: str) -> int:
+    """The widest vector of the products by the constant ``factor`` (LLVM's spelling, e.g.
+    ``5.000000e-01``) in LLVM IR (0 if none: the loop was left scalar)."""
     constant = re.escape(f"double {factor}")
-    return {int(lanes) for lanes in re.findall(
-        rf"fmul <(\d+) x double> %[\w.]+, (?:splat \({constant}\)|<{constant})", ir)}
+    return max((int(lanes) for lanes in re.findall(
+        rf"fmul <(\d+) x double> %[\w.]+, (?:splat \({constant}\)|<{constant})", ir)),
+        default=0)
 
 
 def _copy(function):
@@ -51,25 +55,29 @@ def _copy(function):
                           function.__defaults__, function.__closure__)
 
 
+@widened
 def test_kernels_loops_take_vector_lanes_at_a_time_and_the_others_the_compilers_own():
     before = _vectors(_compiled(_copy(_loop))[1])
+    if f"<{VECTOR_LANES} x double>" in before:
+        pytest.skip("LLVM's own choice is already VECTOR_LANES lanes on this processor")
     for compiler in (KernelCompiler, NoAliasCompiler):
         kernel, ir = _compiled(_copy(_loop), pipeline_class=compiler)
-        assert _lanes_multiplying_by(ir, "3.000000e+00") == {VECTOR_LANES}
+        assert _lanes_multiplying_by(ir, "3.000000e+00") == VECTOR_LANES
         x = np.arange(37.0)
         out = np.empty_like(x)
         kernel(x, out)
         np.testing.assert_array_equal(out, x * 3.0 + 1.0)  # lanes and remainder, same bits
-    assert _kernels._WIDENED == [0]
+    assert _kernels._LANES_DEPTH == [0]
     # a function compiled after the kernels gets LLVM's own choice again
     assert _vectors(_compiled(_copy(_loop))[1]) == before
 
 
+@widened
 def test_a_kernel_compiling_its_callee_keeps_its_lanes_and_a_failed_compilation_gives_them_back():
     inner = numba.njit(pipeline_class=KernelCompiler)(_copy(_loop))  # compiled inside the outer
     _, ir = _compiled(_loop_calling(inner), pipeline_class=KernelCompiler)
-    assert _lanes_multiplying_by(ir, "3.000000e+00") == {VECTOR_LANES}  # the callee's loop
-    assert _lanes_multiplying_by(ir, "5.000000e-01") == {VECTOR_LANES}  # the caller's own
+    assert _lanes_multiplying_by(ir, "3.000000e+00") == VECTOR_LANES  # the callee's loop
+    assert _lanes_multiplying_by(ir, "5.000000e-01") == VECTOR_LANES  # the caller's own
     before = _vectors(_compiled(_copy(_loop))[1])
 
     def wrong(x, out):
@@ -77,7 +85,7 @@ def test_a_kernel_compiling_its_callee_keeps_its_lanes_and_a_failed_compilation_
 
     with pytest.raises(numba.core.errors.TypingError):
         _compiled(wrong, pipeline_class=KernelCompiler)
-    assert _kernels._WIDENED == [0]
+    assert _kernels._LANES_DEPTH == [0]
     assert _vectors(_compiled(_copy(_loop))[1]) == before
 
 
@@ -99,3 +107,36 @@ def test_llvms_remarks_on_loops_it_could_not_vectorise_are_not_shown_and_the_res
         os.write(2, b"before\nremark: <unknown>:0:0: loop not vectorized: a reason\n"
                     b"remark: <unknown>:0:0: loop not vectorized: another\nafter\n")
     assert capfd.readouterr().err == "before\nafter\n"
+
+
+def _sum(x, out):
+    total = 0.0
+    for k in range(x.shape[0]):
+        total += x[k]
+    out[0] = total
+
+
+def test_a_sum_in_a_kernel_keeps_its_order_and_its_bits():
+    # a forced width would let LLVM add in eight partial sums, another rounding
+    kernel, ir = _compiled(_sum, pipeline_class=KernelCompiler)
+    x = np.random.default_rng(1).normal(size=1001) * np.logspace(-8.0, 8.0, 1001)
+    out = np.zeros(1)
+    kernel(x, out)
+    total = 0.0
+    for value in x.tolist():
+        total += value
+    assert out[0] == total
+    assert "vector.reduce" not in ir
+
+
+def test_every_cached_kernel_is_compiled_with_the_kernels_compiler():
+    dispatchers = [(module.__name__, name, value)
+                   for module in (_kernels, _normals_kernels)
+                   for name, item in vars(module).items()
+                   for value in (item.values() if isinstance(item, dict) else [item])
+                   if isinstance(value, numba.core.dispatcher.Dispatcher)]
+    cached = [(module, name) for module, name, d in dispatchers
+              if not isinstance(d._cache, numba.core.caching.NullCache)]
+    assert len(cached) >= 30  # the kinds' fields, steps, runs, booked runs; the normals
+    assert [(module, name) for module, name, d in dispatchers
+            if not issubclass(d._compiler.pipeline_class, KernelCompiler)] == []
