@@ -368,9 +368,9 @@ def main(argv=None):
     rows = []
 
     # 60 s each: long enough that the start-up transient (every scenario saturating at once)
-    # does not weigh on the per-step figure.
+    # does not weigh on the per-step figure; the fastest of 3 (the machine is shared).
     for n in (1, 16, 64, 256, 1024, 4096):
-        ns = engine_ns_per_scenario_step(n, 60.0 * scale)
+        ns = min(engine_ns_per_scenario_step(n, 60.0 * scale) for _ in range(3))
         rows.append({"benchmark": "engine", "case": f"{n} scenarios", "value": ns,
                      "unit": "ns/scenario-step"})
         print(f"engine {n:>5} scenarios: {ns:10.0f} ns per scenario-step", flush=True)
