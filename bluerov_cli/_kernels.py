@@ -289,6 +289,26 @@ def current_velocity(sources):
     return current_velocity
 
 
+@_keyed_by_sources
+def scale_shared_normals(sources):
+    @njit(cache=True, pipeline_class=NoAliasCompiler)
+    def scale_shared_normals(source, stream_of, scale, out, first_row, add_zero):
+        """:func:`bluerov_cli.environment.scale_shared_normals`, column by column within each
+        row (a loop that vectorises); no two of the arrays may share memory."""
+        sources  # noqa: B018  (the key of its cache, see _keyed_by_sources)
+        for j in range(out.shape[0]):
+            for i in range(scale.shape[0]):
+                row = first_row + i
+                if add_zero:
+                    for k in range(out.shape[2]):
+                        out[j, row, k] = source[j, row, stream_of[k]] * scale[i, k] + 0.0
+                else:
+                    for k in range(out.shape[2]):
+                        out[j, row, k] = source[j, row, stream_of[k]] * scale[i, k]
+
+    return scale_shared_normals
+
+
 def _unrolled(source: str):
     """The function defined by ``source``, compiled to be inlined: numba keeps the tuples a
     scenario's numbers travel in, row by row, in registers, where a loop over rows would not."""

@@ -248,7 +248,8 @@ def engine(name: str | None = None) -> Engine:
 
     return Engine("numba", CurrentKernels(_kernels.current_velocity,
                                           _normals_kernels.current_innovations,
-                                          _normals_kernels.measurement_noise), _kernels)
+                                          _normals_kernels.measurement_noise,
+                                          _kernels.scale_shared_normals), _kernels)
 
 
 def closed_loop(params: BatchParameters, engine_name: str | None = None) -> ClosedLoop:

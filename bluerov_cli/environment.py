@@ -215,6 +215,44 @@ def measurement_noise(keys, first_step, sigma, packed):
         packed[:, I_NOISE + row] = z * sigma[row] + 0.0
 
 
+def scale_shared_normals(source, stream_of, scale, out, first_row, add_zero):
+    """``out[j, first_row + i, k] = source[j, first_row + i, stream_of[k]] scale[i, k]`` (``+ 0``
+    with ``add_zero``) for every step ``j``, row ``i < len(scale)`` and column ``k`` (NumPy): the
+    normal numbers of streams shared by several columns, drawn once per stream into ``source``
+    (unscaled) and scaled for each column as :func:`current_innovations` and
+    :func:`measurement_noise` scale their own (the same operations, so the same bits).
+
+    Parameters
+    ----------
+    source : numpy.ndarray, shape (m, rows, u)
+        Normal numbers of the ``u`` distinct streams, unscaled.
+    stream_of : numpy.ndarray, shape (n,), int64
+        Each column's stream in ``source``.
+    scale : numpy.ndarray, shape (r, n)
+        Each column's scale of rows ``first_row`` to ``first_row + r - 1``.
+    out : numpy.ndarray, shape (m, rows, n)
+        Written in those rows.
+    first_row : int
+        First row written.
+    add_zero : bool
+        Add ``+ 0`` (as the measurement noise does, so that no noise is ``-0.0``).
+    """
+    rows = slice(first_row, first_row + scale.shape[0])
+    scaled = source[:, rows][:, :, stream_of] * scale
+    out[:, rows] = scaled + 0.0 if add_zero else scaled
+
+
+def shared_streams(keys):
+    """``(distinct, stream_of)``: the distinct streams (2, u) among the columns of ``keys``
+    (2, n) uint64 and each column's position among them (n,), or None when no two columns share
+    one (then each column's numbers are drawn on their own). The tuner's candidates share their
+    samples' streams: 1,008 columns, 16 streams."""
+    distinct, stream_of = np.unique(keys, axis=1, return_inverse=True)
+    if distinct.shape[1] == keys.shape[1]:
+        return None
+    return np.ascontiguousarray(distinct), np.ascontiguousarray(stream_of.ravel(), dtype=np.int64)
+
+
 @dataclass(frozen=True)
 class CurrentKernels:
     """An engine's functions that compute the inputs of a window of steps (the same numbers on
@@ -228,14 +266,18 @@ class CurrentKernels:
         :func:`current_innovations`, or a compiled copy (the same bits).
     measurement_noise : callable
         :func:`measurement_noise`, or a compiled copy (the same bits).
+    scale_shared_normals : callable
+        :func:`scale_shared_normals`, or a compiled copy (the same bits).
     """
 
     current_velocity: Callable
     current_innovations: Callable
     measurement_noise: Callable
+    scale_shared_normals: Callable
 
 
-NUMPY_CURRENT_KERNELS = CurrentKernels(current_velocity, current_innovations, measurement_noise)
+NUMPY_CURRENT_KERNELS = CurrentKernels(current_velocity, current_innovations, measurement_noise,
+                                       scale_shared_normals)
 
 STREAM_VERSION = 3
 """Version of the random streams' generator, recorded in every manifest: 1 was NumPy's PCG64
@@ -408,6 +450,9 @@ class BatchEnvironment:
         self._noise_keys = np.ascontiguousarray(noise_keys)
         self._noisy = np.any(self.noise_sigma > 0, axis=0)
         self._varying = np.array([not c.is_constant for c in self.currents], dtype=bool)
+        # streams shared by columns (the tuner's candidates): their numbers drawn once each
+        self._shared_current = shared_streams(self._current_keys)
+        self._shared_noise = shared_streams(self._noise_keys)
 
         mean_speed = np.array([c.speed_mps for c in self.currents])
         mean_heading = np.array([c.heading_rad for c in self.currents])
@@ -427,6 +472,10 @@ class BatchEnvironment:
         self._current_x = self._packed[:, I_CURRENT_X]
         self._current_y = self._packed[:, I_CURRENT_Y]
         self._inputs = [StepInputs.from_packed(self._packed[j]) for j in range(w)]
+        self._shared_innovation = (None if self._innovation is None or self._shared_current is None
+                                   else np.zeros((w, 2, self._shared_current[0].shape[1])))
+        self._shared_packed = (None if self._shared_noise is None
+                               else np.zeros((w, N_INPUTS, self._shared_noise[0].shape[1])))
         if not self._varying.any():  # the velocity of every step, as a varying current's
             kernels.current_velocity(np.zeros(n), np.zeros(n), self._a, np.zeros((1, 2, n)),
                                      self._mean, self._packed[:1])
@@ -455,16 +504,30 @@ class BatchEnvironment:
         if self._varying.any():
             self._fill_current(start)
         if self._noisy.any():
-            self._kernels.measurement_noise(self._noise_keys, start, self.noise_sigma,
-                                            self._packed)
+            if self._shared_noise is None:
+                self._kernels.measurement_noise(self._noise_keys, start, self.noise_sigma,
+                                                self._packed)
+            else:
+                distinct, stream_of = self._shared_noise
+                self._kernels.measurement_noise(distinct, start, np.ones((3, distinct.shape[1])),
+                                                self._shared_packed)
+                self._kernels.scale_shared_normals(self._shared_packed, stream_of,
+                                                   self.noise_sigma, self._packed, I_NOISE, True)
         self._window_start = start
 
     def _fill_current(self, start: int) -> None:
         """The current velocity of the window from ``start``."""
         n = len(self.currents)
         innovation = self._innovation
-        self._kernels.current_innovations(self._current_keys, start, self._innovation_scale,
-                                          innovation)
+        if self._shared_current is None:
+            self._kernels.current_innovations(self._current_keys, start, self._innovation_scale,
+                                              innovation)
+        else:
+            distinct, stream_of = self._shared_current
+            self._kernels.current_innovations(distinct, start, np.ones((2, distinct.shape[1])),
+                                              self._shared_innovation)
+            self._kernels.scale_shared_normals(self._shared_innovation, stream_of,
+                                               self._innovation_scale, innovation, 0, False)
         if start == 0:
             # stationary first value sigma w_0, as the innovation of a zero deviation
             self._deviation = (np.zeros(n), np.zeros(n))

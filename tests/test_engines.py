@@ -261,3 +261,24 @@ def test_compiled_current_velocity_equals_numpys():
         _kernels.current_velocity(*deviation, a[k:k + 1], innovation[:, :, k:k + 1].copy(),
                                   mean[:, k:k + 1].copy(), packed)
         assert np.array_equal(packed[:, :, 0], runs["numba"][1][:, :, k])
+
+
+@pytest.mark.parametrize("engine_name", ["numpy", "numba"])
+def test_columns_sharing_streams_give_the_bits_each_gives_alone(base_case, monkeypatch,
+                                                                engine_name):
+    """The tuner's candidates share their samples' streams: a batch draws each shared stream's
+    numbers once and scales them per column (``environment.shared_streams``), which must change
+    no number: each column as it is when run alone (its own draws)."""
+    monkeypatch.setattr(engines, "ENGINE", engine_name)
+    template = replace(base_case.scenarios()[0], current=CurrentModel(1.0, 30.0, 0.15),
+                       duration_s=3.0)
+    softer = GainSet(*(replace(g, kp=0.5 * g.kp) for g in template.gains.axes))
+    batch = [replace(template, gains=gains, index=sample, sample=sample,
+                     noise_sigma=tuple(f * s for s in template.noise_sigma))
+             for gains in (template.gains, softer) for sample in (0, 1)
+             for f in ((1.0, 2.0) if sample == 0 else (1.0,))]
+    batch.append(replace(template, index=7, sample=7))  # a stream of its own
+    together = simulate(batch)
+    assert together.data.shape[2] == 7
+    for k, scenario in enumerate(batch):
+        assert np.array_equal(simulate([scenario]).data[:, :, 0], together.data[:, :, k]), k
