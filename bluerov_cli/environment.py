@@ -219,13 +219,14 @@ def scale_shared_normals(source, stream_of, scale, out, first_row, add_zero):
     """``out[j, first_row + i, k] = source[j, first_row + i, stream_of[k]] scale[i, k]`` (``+ 0``
     with ``add_zero``) for every step ``j``, row ``i < len(scale)`` and column ``k`` (NumPy): the
     normal numbers of streams shared by several columns, drawn once per stream into ``source``
-    (unscaled) and scaled for each column as :func:`current_innovations` and
-    :func:`measurement_noise` scale their own (the same operations, so the same bits).
+    with unit scales and scaled for each column as :func:`current_innovations` and
+    :func:`measurement_noise` scale their own. The same bits: the unit scale's product is exact
+    and its ``+ 0`` only turns ``-0.0`` into ``+0.0``, as the column's own ``+ 0`` does anyway.
 
     Parameters
     ----------
     source : numpy.ndarray, shape (m, rows, u)
-        Normal numbers of the ``u`` distinct streams, unscaled.
+        Normal numbers of the ``u`` distinct streams with unit scales (``z``, or ``z + 0``).
     stream_of : numpy.ndarray, shape (n,), int64
         Each column's stream in ``source``.
     scale : numpy.ndarray, shape (r, n)
@@ -244,11 +245,13 @@ def scale_shared_normals(source, stream_of, scale, out, first_row, add_zero):
 
 def shared_streams(keys):
     """``(distinct, stream_of)``: the distinct streams (2, u) among the columns of ``keys``
-    (2, n) uint64 and each column's position among them (n,), or None when no two columns share
-    one (then each column's numbers are drawn on their own). The tuner's candidates share their
-    samples' streams: 1,008 columns, 16 streams."""
+    (2, n) uint64 and each column's position among them (n,), or None when fewer than half of
+    the columns would be spared their own draws (``2 u > n``; then each column draws its own:
+    the extra pass that scales the shared numbers costs about a tenth of a column's draws, and
+    its buffers add to the window's memory). The tuner's candidates share their samples'
+    streams: 1,008 columns, 16 streams."""
     distinct, stream_of = np.unique(keys, axis=1, return_inverse=True)
-    if distinct.shape[1] == keys.shape[1]:
+    if 2 * distinct.shape[1] > keys.shape[1]:
         return None
     return np.ascontiguousarray(distinct), np.ascontiguousarray(stream_of.ravel(), dtype=np.int64)
 
@@ -472,10 +475,12 @@ class BatchEnvironment:
         self._current_x = self._packed[:, I_CURRENT_X]
         self._current_y = self._packed[:, I_CURRENT_Y]
         self._inputs = [StepInputs.from_packed(self._packed[j]) for j in range(w)]
-        self._shared_innovation = (None if self._innovation is None or self._shared_current is None
-                                   else np.zeros((w, 2, self._shared_current[0].shape[1])))
-        self._shared_packed = (None if self._shared_noise is None
-                               else np.zeros((w, N_INPUTS, self._shared_noise[0].shape[1])))
+        if self._innovation is not None and self._shared_current is not None:
+            u = self._shared_current[0].shape[1]
+            self._shared_innovation, self._unit_scale = np.zeros((w, 2, u)), np.ones((2, u))
+        if self._shared_noise is not None:
+            u = self._shared_noise[0].shape[1]
+            self._shared_packed, self._unit_sigma = np.zeros((w, N_INPUTS, u)), np.ones((3, u))
         if not self._varying.any():  # the velocity of every step, as a varying current's
             kernels.current_velocity(np.zeros(n), np.zeros(n), self._a, np.zeros((1, 2, n)),
                                      self._mean, self._packed[:1])
@@ -509,7 +514,7 @@ class BatchEnvironment:
                                                 self._packed)
             else:
                 distinct, stream_of = self._shared_noise
-                self._kernels.measurement_noise(distinct, start, np.ones((3, distinct.shape[1])),
+                self._kernels.measurement_noise(distinct, start, self._unit_sigma,
                                                 self._shared_packed)
                 self._kernels.scale_shared_normals(self._shared_packed, stream_of,
                                                    self.noise_sigma, self._packed, I_NOISE, True)
@@ -524,7 +529,7 @@ class BatchEnvironment:
                                               innovation)
         else:
             distinct, stream_of = self._shared_current
-            self._kernels.current_innovations(distinct, start, np.ones((2, distinct.shape[1])),
+            self._kernels.current_innovations(distinct, start, self._unit_scale,
                                               self._shared_innovation)
             self._kernels.scale_shared_normals(self._shared_innovation, stream_of,
                                                self._innovation_scale, innovation, 0, False)

@@ -275,3 +275,34 @@ def test_the_environment_gives_the_same_inputs_on_either_engine(compiled):
         for row in (I_CURRENT_X, I_CURRENT_Y):
             np.testing.assert_allclose(compiled_block[:, row], numpy_block[:, row], rtol=1e-14,
                                        atol=1e-15)
+
+
+@pytest.mark.parametrize("engine_name", ["numpy", "numba"])
+def test_columns_sharing_streams_get_the_inputs_each_gets_alone(engine_name):
+    """24 columns on 4 streams (the tuner's candidates share their samples' streams), noise
+    levels of their own (zero included) and currents of their own: drawn once per stream and
+    scaled per column, every input of 2.5 windows (odd window starts, the vector lanes and the
+    remainder) is the bits of the column's own environment, the sign of zeros included."""
+    from bluerov_cli.engines import engine
+
+    if engine_name == "numba":
+        pytest.importorskip("numba")
+    kernels = engine(engine_name).current_kernels
+    n = 24
+    currents = [CurrentModel(0.5 + 0.1 * (k % 5), 30.0 * k, 0.1 * (k % 3), 5.0 + k)
+                for k in range(n)]
+    sigma = np.array([[1e-3 * (k % 4), 1e-3 * (k % 4), 2e-5 * (k % 4)] for k in range(n)]).T
+    indices = [(3, k % 4) for k in range(n)]
+    shared = BatchEnvironment(currents, sigma, seed=5, indices=indices, dt=0.01, block_steps=37,
+                              kernels=kernels)
+    assert shared._shared_noise is not None and shared._shared_current is not None
+    alone = [BatchEnvironment([currents[k]], sigma[:, k:k + 1], seed=5, indices=[indices[k]],
+                              dt=0.01, block_steps=37, kernels=kernels) for k in range(n)]
+    assert all(e._shared_noise is None for e in alone)
+    assert shared.window_steps == alone[0].window_steps == 37  # windows from 0, 37, 74
+    for step in range(0, 92, 37):
+        block = shared.block(step).copy()
+        for k, environment in enumerate(alone):
+            own = environment.block(step)
+            assert np.array_equal(block[:, :, k].view(np.uint64),
+                                  own[:, :, 0].view(np.uint64)), (step, k)
