@@ -30,8 +30,10 @@ from pathlib import Path
 import llvmlite.binding as llvm
 import numpy as np
 from numba import njit, types
+from numba.core.caching import FunctionCache
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import FunctionPass, register_pass
+from numba.core.runtime import rtsys
 from numba.core.typed_passes import NopythonTypeInference
 from numba.extending import overload, register_jitable
 
@@ -189,6 +191,34 @@ class NoAliasCompiler(KernelCompiler):
         pipeline.add_pass_after(_ArgumentsDoNotAlias, NopythonTypeInference)
 
 
+class _KernelCache(FunctionCache):
+    """numba's disk cache of a kernel, loading a compiled kernel without first loading every
+    implementation numba can compile.
+
+    numba refreshes its compiler's registries before it loads a cached function: at a process's
+    first load about 0.2 s, half of it importing ``scipy.linalg`` for a BLAS check, a fifth of a
+    ``bluerov run``. Running compiled code needs none of them but numba's reference-counting
+    runtime, initialised here; a compilation refreshes them itself (``CompilerBase``), so a
+    kernel compiled later in the process (a new signature, a cache miss) finds them loaded.
+    """
+
+    def load_overload(self, sig, target_context):
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+
+def cached_kernel(pipeline_class=KernelCompiler, **options):
+    """``njit(cache=True, pipeline_class=pipeline_class, **options)``, its cache a
+    :class:`_KernelCache`: the decorator of every kernel the engine calls from Python."""
+    def compile_kernel(function):
+        kernel = njit(cache=True, pipeline_class=pipeline_class, **options)(function)
+        kernel._cache = _KernelCache(kernel.py_func)  # what enable_caching() set, loading faster
+        return kernel
+
+    return compile_kernel
+
+
 # pi/2 in three parts of 33, 33 and 53 bits (fdlibm e_rem_pio2.c: pio2_1, pio2_2, pio2_3): for
 # |n| < 2^20 the products n * part are exact, so the reduction loses nothing to rounding.
 PIO2_1 = 1.57079632673412561417e+00
@@ -273,7 +303,7 @@ current_step = inlined(environment.current_step)
 
 @_keyed_by_sources
 def current_velocity(sources):
-    @njit(cache=True, pipeline_class=NoAliasCompiler)
+    @cached_kernel(NoAliasCompiler)
     def current_velocity(speed_deviation, heading_deviation, a, innovation, mean, packed):
         """:func:`bluerov_cli.environment.current_velocity`, scenario by scenario within each
         step (a loop that vectorises); no two of the arrays may share memory."""
@@ -291,7 +321,7 @@ def current_velocity(sources):
 
 @_keyed_by_sources
 def scale_shared_normals(sources):
-    @njit(cache=True, pipeline_class=NoAliasCompiler)
+    @cached_kernel(NoAliasCompiler)
     def scale_shared_normals(source, stream_of, scale, out, first_row, add_zero):
         """:func:`bluerov_cli.environment.scale_shared_normals`, column by column within each
         row (a loop that vectorises); no two of the arrays may share memory."""
@@ -485,7 +515,7 @@ def _column_h_overload(h, k):
 
 
 def _kind_kernel(which, **options):
-    """``njit(cache=True, pipeline_class=KernelCompiler, **options)`` of a kernel of the kind
+    """``cached_kernel(**options)`` of a kernel of the kind
     ``KINDS[which]``, renamed ``NAME_kindWHICH``. numba names a compiled function after its
     qualified name and a counter of the process that compiles it: closures of one name compiled
     and cached by two processes can get the same symbol, and once both are loaded from the cache
@@ -494,7 +524,7 @@ def _kind_kernel(which, **options):
     def compile_kernel(function):
         function.__name__ = f"{function.__name__}_kind{which}"
         function.__qualname__ = f"{function.__qualname__}_kind{which}"
-        return njit(cache=True, **{"pipeline_class": KernelCompiler, **options})(function)
+        return cached_kernel(**options)(function)
 
     return compile_kernel
 
@@ -636,7 +666,7 @@ RK4_STEPS = {kind: _rk4_steps(SOURCES_DIGEST, which) for which, kind in enumerat
 _steps_0, _steps_1, _steps_2, _steps_3, _steps_4, _steps_5 = RK4_STEPS.values()  # globals
 
 
-@njit(cache=True, pipeline_class=KernelCompiler)
+@cached_kernel()
 def _book_step(x, done, t0, dt, n_steps, check_every, records, rows, record_every,
                diverged_at):
     """The bookkeeping after step ``done`` of a run, as :func:`bluerov_cli.integrate.rk4`
@@ -710,7 +740,7 @@ RK4_BOOKED_STEPS = {kind: _rk4_booked_steps(SOURCES_DIGEST, which)
 
 
 def _batch_margins(sources):
-    @njit(cache=True, pipeline_class=KernelCompiler)
+    @cached_kernel()
     def batch_margins(x, p, slots, out):
         """:func:`bluerov_cli.dynamics.saturation_margins` of every column of ``x``
         (N_STATES, n) of a batch with thrusters into ``out`` (N_THRUSTS, n), with the packed

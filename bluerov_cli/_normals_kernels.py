@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.extending import intrinsic, overload, register_jitable
 
 from bluerov_cli import _kernels, layout, normals
-from bluerov_cli._kernels import VECTOR_LANES, NoAliasCompiler, inlined
+from bluerov_cli._kernels import VECTOR_LANES, NoAliasCompiler, cached_kernel, inlined
 from bluerov_cli.layout import I_NOISE
 
 # numba's disk cache notices edits to this file only: the kernels are closures over a digest of
@@ -120,7 +120,7 @@ def _measurement_noise_of_step(keys, step, sigma, packed, j):
 
 
 def _current_innovations(sources):
-    @njit(cache=True, pipeline_class=NoAliasCompiler, error_model="numpy")
+    @cached_kernel(NoAliasCompiler, error_model="numpy")
     def current_innovations(keys, first_step, scale, innovation):
         """``innovation[j, i, k] = scale[i, k] z_i`` of the current normals ``z`` of step
         ``first_step + j`` of the stream ``keys[:, k]``, for every row of ``innovation``
@@ -145,7 +145,7 @@ def _current_innovations(sources):
 
 
 def _measurement_noise(sources):
-    @njit(cache=True, pipeline_class=NoAliasCompiler, error_model="numpy")
+    @cached_kernel(NoAliasCompiler, error_model="numpy")
     def measurement_noise(keys, first_step, sigma, packed):
         """``packed[j, I_NOISE + i, k] = sigma[i, k] z_i + 0`` of the noise normals ``z`` of
         step ``first_step + j`` of the stream ``keys[:, k]``, for every step of ``packed``

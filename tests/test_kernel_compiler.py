@@ -139,4 +139,46 @@ def test_every_cached_kernel_is_compiled_with_the_kernels_compiler():
               if not isinstance(d._cache, numba.core.caching.NullCache)]
     assert len(cached) >= 30  # the kinds' fields, steps, runs, booked runs; the normals
     assert [(module, name) for module, name, d in dispatchers
+            if not isinstance(d._cache, (numba.core.caching.NullCache, _kernels._KernelCache))
+            ] == []
+    assert [(module, name) for module, name, d in dispatchers
             if not issubclass(d._compiler.pipeline_class, KernelCompiler)] == []
+
+
+_LOAD_AND_RUN = """
+import sys
+import numpy as np
+from bluerov_cli.config import load_case
+from bluerov_cli.simulate import simulate
+result = simulate(load_case(sys.argv[1]).scenarios()[:2])
+registries = [m for m in ("numba.np.arraymath", "numba.np.linalg", "scipy.linalg")
+              if m in sys.modules]
+np.save(sys.argv[2], result.signal("x"))
+
+import numba  # a function compiled afterwards finds numba's registries loaded by its compiler
+dot = numba.njit(lambda a: np.dot(a, a) + np.sinc(a[0]))
+assert dot(np.arange(3.0)) == 5.0 + np.sinc(0.0)
+print(registries)
+"""
+
+
+def test_cached_kernels_load_and_run_without_numba_registries(tmp_path):
+    """A process that only loads cached kernels runs them without numba's registries (nor
+    scipy.linalg), with the bits of a process that has them, and still compiles afterwards."""
+    import subprocess
+    import sys
+
+    from conftest import BASE_CASE
+
+    from bluerov_cli.config import load_case
+    from bluerov_cli.engines import ENGINE
+    from bluerov_cli.simulate import simulate
+
+    if ENGINE != "numba":
+        pytest.skip("the NumPy engine is chosen (BLUEROV_ENGINE)")
+    here = simulate(load_case(BASE_CASE).scenarios()[:2]).signal("x")  # fills the cache too
+    done = subprocess.run([sys.executable, "-c", _LOAD_AND_RUN, str(BASE_CASE),
+                           str(tmp_path / "x.npy")], capture_output=True, text=True, check=True,
+                          env=os.environ)
+    assert done.stdout.strip() == "[]"
+    assert np.load(tmp_path / "x.npy").view(np.uint64).tolist() == here.view(np.uint64).tolist()
