@@ -311,18 +311,18 @@ def run(
     Writes results/CASE-samples-20-seed-7/ (the options given are in the name) with
     manifest.toml, metrics.csv (one row per sample and axis), timeseries.csv, gains.csv, plots/.
     """
-    from bluerov_cli.studies.common import check_run_size
-    from bluerov_cli.studies.run import RunStudy
-
     start = time.perf_counter()
-    with handled_errors():
+    with handled_errors(), plot_worker() as draw:
+        # lazy, once the figures' process is forked: its imports overlap these
+        from bluerov_cli.studies.common import check_run_size
+        from bluerov_cli.studies.run import RunStudy
+
         study = RunStudy.from_files(case_file, gains=gains, samples=samples, seed=seed,
                                     duration=duration, dt=dt)
         check_run_size(study.case, limits=not no_limits)
         folder = _destination(out_dir or study.default_folder(), force=force)
-        with plot_worker() as draw:
-            result = study.run(bars(quiet), note=None if quiet else note)
-            _save(result, folder, figure_format, submit=draw, table_format=table_format)
+        result = study.run(bars(quiet), note=None if quiet else note)
+        _save(result, folder, figure_format, submit=draw, table_format=table_format)
     if not quiet:
         print_metrics(result.metrics, title=f"{study.case.name}: median over "
                       f"{study.case.samples} sample(s)")

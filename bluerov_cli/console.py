@@ -30,10 +30,12 @@ from bluerov_cli import AXES
 from bluerov_cli.errors import (
     BluerovError,
     ConfigError,
+    ResultsExistError,
     SimulationError,
     StabilityError,
     Terminated,
 )
+from bluerov_cli.processes import die_with_parent, forked_pool, stop_pool
 
 console = Console(stderr=True)
 """Messages, progress and errors (stderr)."""
@@ -131,8 +133,6 @@ def bold(path) -> str:
 def handled_errors():
     """Map bluerov's errors to one line on stderr and an exit code: 2 for bad input (nothing
     written), 1 for a run that failed."""
-    from bluerov_cli.results import ResultsExistError  # lazy: pandas, for start-up time
-
     try:
         yield
     except (ConfigError, ResultsExistError, StabilityError) as exc:
@@ -269,14 +269,15 @@ def bars(quiet: bool):
 
 @contextmanager
 def plot_worker():
-    """A process that imports matplotlib while the simulation runs, then draws, in two
-    processes once the tables are written.
+    """A process that imports matplotlib and the studies while this one loads the case and
+    simulates, then draws, in two processes once the tables are written.
 
     The figures of a run cost more than the simulation; drawing them in a second process
-    (forked before the simulation starts) uses the second core, and once this process has
-    written the tables the figures are shared with a fork of that one (:func:`_draw_halves`).
-    Without ``fork`` the figures are drawn in this process. Yields ``submit(draw_figures,
-    folder, function, arguments)`` returning a future
+    uses the second core. It is forked first (a command enters this before it imports the
+    studies, pandas and the numerics), so that its imports overlap this process's, and once
+    this process has written the tables the figures are shared with a fork of that one
+    (:func:`_draw_halves`). Without ``fork`` the figures are drawn in this process. Yields
+    ``submit(draw_figures, folder, function, arguments)`` returning a future
     (:func:`bluerov_cli.studies.common.draw_figures`; ``function`` takes ``share``).
     """
     if "fork" not in multiprocessing.get_all_start_methods():
@@ -284,14 +285,12 @@ def plot_worker():
 
         yield call_now
         return
-    from bluerov_cli.sweep import forked_pool, stop_pool  # lazy: the numerics, loaded by now
-
     # What is loaded by now outlives the figures: the collector leaves it out of its scans
     # while they are drawn, here and in the fork (whose memory pages it then leaves shared).
     gc.freeze()
     try:
         pool = forked_pool(1, initializer=_import_plots)  # dies with this process, kill -9 too
-        pool.submit(int)  # start the worker now, so that its imports overlap the simulation
+        pool.submit(int)  # start the worker now, so that its imports overlap this process's
         try:
             yield partial(pool.submit, _draw_halves)
         except BaseException:
@@ -303,7 +302,9 @@ def plot_worker():
 
 
 def _import_plots():
-    import bluerov_cli.plots  # noqa: F401  (in the worker only: matplotlib)
+    # In the worker only: matplotlib, and the studies whose draw_figures its tasks call.
+    import bluerov_cli.plots  # noqa: F401
+    import bluerov_cli.studies.common  # noqa: F401
 
 
 def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
@@ -314,8 +315,6 @@ def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
     The fork dies with this process; its error, if any, is raised here once this process's
     share is drawn.
     """
-    from bluerov_cli.sweep import die_with_parent  # lazy: loaded by the command by now
-
     parent = os.getpid()
     reader, writer = os.pipe()
     child = os.fork()

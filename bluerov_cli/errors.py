@@ -77,3 +77,8 @@ def raise_if_terminated() -> None:
     """Raise :class:`Terminated` if :func:`terminate` was called, though nothing raised it on."""
     if _termination_signals:
         raise Terminated(_termination_signals[0])
+
+
+class ResultsExistError(BluerovError):
+    """The results folder exists and ``--force`` was not given, or it holds files bluerov did
+    not write (exit code 2)."""

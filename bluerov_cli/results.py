@@ -33,7 +33,7 @@ from bluerov_cli.config import dump_toml
 from bluerov_cli.dynamics import thruster_thrusts
 from bluerov_cli.engines import ENGINE
 from bluerov_cli.environment import STREAM_VERSION
-from bluerov_cli.errors import BluerovError, raise_if_terminated
+from bluerov_cli.errors import ResultsExistError, raise_if_terminated
 from bluerov_cli.layout import (
     CSV_DEGREES,
     STATES,
@@ -56,11 +56,6 @@ def _umask() -> int:
 FILE_MODE = 0o666 & ~_umask()
 """Mode of written files: what ``open`` would give (temporary files start private)."""
 DIR_MODE = 0o777 & ~_umask()
-
-
-class ResultsExistError(BluerovError):
-    """The results folder exists and ``--force`` was not given, or it holds files bluerov did
-    not write (exit code 2)."""
 
 
 MARKER = ".bluerov-results"

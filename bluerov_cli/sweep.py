@@ -13,21 +13,17 @@ The files written here are the chunks' own; configuration files are read, and ga
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import math
-import multiprocessing
 import os
 import queue
 import re
-import signal
-import sys
 import threading
 import time
 import tomllib
 import uuid
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import partial
@@ -54,6 +50,7 @@ from bluerov_cli.linearize import (
     parse_linearisation,
 )
 from bluerov_cli.metric_registry import SUMMARY_METRICS
+from bluerov_cli.processes import forked_pool, pool_context, stop_pool
 from bluerov_cli.results import (
     CSV_FLOAT_FORMAT,
     ResultsExistError,
@@ -532,54 +529,6 @@ def available_cpus() -> int:
     return os.cpu_count() or 1
 
 
-PR_SET_PDEATHSIG = 1
-"""``prctl`` option: the signal a process gets when its parent ends (Linux, ``prctl(2)``)."""
-
-
-def die_with_parent(parent_pid: int) -> None:
-    """Initializer of worker processes: end with SIGKILL when the parent ``parent_pid`` ends,
-    however it ends (kill -9 included), so that no worker outlives the command.
-
-    Linux only (``prctl(PR_SET_PDEATHSIG)``); elsewhere the pools' own shutdown ends them. A
-    parent that ended before the signal was set is caught by the check that follows it.
-    SIGTERM gets back its default action (the command line turns it into an exception).
-    """
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    if os.getppid() != parent_pid:
-        os._exit(1)
-
-
-def _pool_context():
-    """The start method of worker processes: ``fork`` where the system has it (they start with
-    what is loaded), else the default."""
-    return (multiprocessing.get_context("fork")
-            if "fork" in multiprocessing.get_all_start_methods() else multiprocessing)
-
-
-def forked_pool(workers: int, initializer=None) -> ProcessPoolExecutor:
-    """A pool of ``workers`` processes that die with this one (:func:`die_with_parent`), then
-    call ``initializer()``; forked where the system can (:func:`_pool_context`)."""
-    return ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(),
-                               initializer=_start_worker, initargs=(os.getpid(), initializer))
-
-
-def _start_worker(parent_pid: int, initializer) -> None:
-    die_with_parent(parent_pid)
-    if initializer is not None:
-        initializer()
-
-
-def stop_pool(pool: ProcessPoolExecutor) -> None:
-    """End a pool's workers now, their tasks unfinished (after an error or SIGTERM), rather
-    than wait for them."""
-    # ProcessPoolExecutor has no public call for this before Python 3.14 (terminate_workers).
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        process.kill()
-    pool.shutdown(wait=True, cancel_futures=True)
-
-
 PROGRESS_INTERVAL_S = 0.5
 """How often the chunks running in worker processes are asked how far they are [s]."""
 
@@ -605,7 +554,7 @@ def _run_pool(workers, payloads, store, report=None):
     """Run the chunks ``payloads`` (``{chunk: items}``) on a pool of worker processes, calling
     ``store(chunk, result)`` as each ends and ``report(chunk, scenarios_done)`` of those still
     running every :data:`PROGRESS_INTERVAL_S`."""
-    shared = _pool_context().RawArray("d", len(payloads))
+    shared = pool_context().RawArray("d", len(payloads))
     pool = forked_pool(min(workers, len(payloads), available_cpus()),
                        initializer=partial(_share_chunk_progress, shared))
     try:

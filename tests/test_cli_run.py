@@ -245,6 +245,23 @@ def test_python_dash_m_works():
     assert done.stdout.startswith("bluerov ")
 
 
+def test_the_figures_process_is_forked_before_the_run_loads_pandas_and_the_numerics():
+    """``bluerov run`` forks its figures' process first, so that matplotlib's import overlaps
+    the case's: nothing on the way there (the command line, the error handling, the pool)
+    loads pandas, numba or the studies."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from bluerov_cli import cli, console\n"
+            "with console.handled_errors(), console.plot_worker():\n"
+            "    print(sorted({'pandas', 'numba', 'bluerov_cli.studies.common'} "
+            "& set(sys.modules)))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True)
+    assert done.stdout.strip() == "[]"
+
+
 def test_table_headers_keep_their_units_and_nothing_is_cut(tmp_path):
     """The run's table at CliRunner's 80 columns: the units in brackets are text, not rich
     markup, and a header too wide for its column wraps instead of ending in an ellipsis."""
