@@ -38,10 +38,10 @@ _API = {
     "SweepResult": "bluerov_cli.studies.sweep",
     "load_results": "bluerov_cli.studies.load",
     "closed_loop_nlsys": "bluerov_cli.export",
-    "metrics_frame": "bluerov_cli.results",
-    "timeseries_frame": "bluerov_cli.results",
-    "timeseries_dataset": "bluerov_cli.results",
-    "metrics_dataset": "bluerov_cli.results",
+    "metrics_frame": "bluerov_cli.tables",
+    "timeseries_frame": "bluerov_cli.tables",
+    "timeseries_dataset": "bluerov_cli.tables",
+    "metrics_dataset": "bluerov_cli.tables",
 }
 """The API's names and the modules that define them (or ``(module, name there)``)."""
 

@@ -27,6 +27,7 @@ from rich.table import Table as RichTable
 from rich.text import Text
 
 from bluerov_cli import AXES
+from bluerov_cli.drawing import call_now
 from bluerov_cli.errors import (
     BluerovError,
     ConfigError,
@@ -278,11 +279,9 @@ def plot_worker():
     this process has written the tables the figures are shared with a fork of that one
     (:func:`_draw_halves`). Without ``fork`` the figures are drawn in this process. Yields
     ``submit(draw_figures, folder, function, arguments)`` returning a future
-    (:func:`bluerov_cli.studies.common.draw_figures`; ``function`` takes ``share``).
+    (:func:`bluerov_cli.drawing.draw_figures`; ``function`` takes ``share``).
     """
     if "fork" not in multiprocessing.get_all_start_methods():
-        from bluerov_cli.studies.common import call_now  # lazy: the studies, for start-up time
-
         yield call_now
         return
     # What is loaded by now outlives the figures: the collector leaves it out of its scans
@@ -302,9 +301,9 @@ def plot_worker():
 
 
 def _import_plots():
-    # In the worker only: matplotlib, and the studies whose draw_figures its tasks call.
+    # In the worker only: matplotlib, and the simulation's result its tasks are given.
     import bluerov_cli.plots  # noqa: F401
-    import bluerov_cli.studies.common  # noqa: F401
+    import bluerov_cli.simulate  # noqa: F401
 
 
 def _draw_halves(draw_figures, folder, function, arguments) -> tuple:

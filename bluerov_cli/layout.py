@@ -238,6 +238,9 @@ N_PARAMETERS = len(PARAMETERS)
 RECORDED_SIGNALS = {row.name: i for i, row in enumerate(STATES.rows) if row.column is not None}
 """Signals a run can record, with their state row."""
 
+TAU_F_SIGNALS = STATES.names[STATES["tau_f"]]
+"""The recorded low-passed thrust from which the thrusters' thrusts follow."""
+
 THRUST_COLUMNS = tuple(f"thrust_{i + 1}_n" for i in range(MAX_THRUSTERS))
 """The columns of ``timeseries.csv`` with each thruster's thrust [N], for a vehicle with
 thrusters (derived from the recorded ``tau_f``: :func:`bluerov_cli.dynamics.thruster_thrusts`)."""

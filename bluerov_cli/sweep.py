@@ -52,16 +52,14 @@ from bluerov_cli.linearize import (
 from bluerov_cli.metric_registry import SUMMARY_METRICS
 from bluerov_cli.processes import forked_pool, pool_context, stop_pool
 from bluerov_cli.results import (
-    CSV_FLOAT_FORMAT,
     ResultsExistError,
     atomic_write_text,
     file_operation,
     lock_folder,
-    metrics_frame,
     remove_empty_folders,
-    timeseries_frame,
 )
 from bluerov_cli.simulate import METRIC_SIGNALS, Scenario, simulate
+from bluerov_cli.tables import CSV_FLOAT_FORMAT, metrics_frame, timeseries_frame
 from bluerov_cli.tuning import evaluate_gains
 
 CHUNK_DIGITS = 6

@@ -19,9 +19,9 @@ from bluerov_cli.metric_registry import (
     axis_metrics,
 )
 from bluerov_cli.metrics import band_settling_time, final_window_s, mean_after, percentile_after
-from bluerov_cli.results import metrics_frame
 from bluerov_cli.simulate import simulate
 from bluerov_cli.sweep import summary_frame
+from bluerov_cli.tables import metrics_frame
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from bluerov_cli import dynamics, engines, integrate, results
+from bluerov_cli import dynamics, engines, integrate, tables
 from bluerov_cli.config import load_vehicle
 from bluerov_cli.dynamics import StepInputs
 from bluerov_cli.environment import BatchEnvironment, CurrentModel
@@ -170,7 +170,7 @@ def test_asymmetric_limits_hold_on_every_step(strong_current_scenarios):
     """Recording every step, each thruster's thrust stays within its own reverse and forward
     limit (39.9 N and 51.5 N), and the runs do reach the reverse limit, so the check bites."""
     result = simulate(strong_current_scenarios)
-    frame = results.timeseries_frame(result)
+    frame = tables.timeseries_frame(result)
     reached = False
     for scenario in strong_current_scenarios[:3]:
         layout = scenario.vehicle.thrusters
@@ -187,7 +187,7 @@ def test_asymmetric_limits_hold_on_every_step(strong_current_scenarios):
 
 def test_paper_vehicle_has_no_thrust_columns(base_case):
     case = base_case.with_overrides(duration_s=2.0)
-    frame = results.timeseries_frame(simulate(case.scenarios()))
+    frame = tables.timeseries_frame(simulate(case.scenarios()))
     assert not set(THRUST_COLUMNS) & set(frame.columns)
 
 

@@ -13,8 +13,9 @@ from typer.testing import CliRunner
 from bluerov_cli.cli import app
 from bluerov_cli.config import load_case, load_gains, load_objective
 from bluerov_cli.selection import STATISTICS
-from bluerov_cli.studies.common import read_csv, run_gains
+from bluerov_cli.studies.common import run_gains
 from bluerov_cli.studies.tune import TuneResult, meets_margins
+from bluerov_cli.tables import read_csv
 from bluerov_cli.tuning import achieved_targets, case_plants
 
 runner = CliRunner()

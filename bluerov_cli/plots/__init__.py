@@ -17,8 +17,8 @@ from matplotlib.colors import ListedColormap, LogNorm, Normalize  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
 
-from bluerov_cli import results  # noqa: E402
 from bluerov_cli.dynamics import applied_thrust, thruster_thrusts  # noqa: E402
+from bluerov_cli.layout import TAU_F_SIGNALS  # noqa: E402
 from bluerov_cli.metrics import setpoint_response  # noqa: E402
 from bluerov_cli.plots.parts import (  # noqa: E402
     CONSTANT_COLOURS,
@@ -192,7 +192,7 @@ def plot_thrusters(result, *, axes=None, title=None, transient_s=TRANSIENT_S):
     """
     vehicle = result.scenarios[0].vehicle
     units = vehicle.thrusters.thrusters
-    tau_f = np.stack([result.signal(name) for name in results.TAU_F_SIGNALS])  # (3, t, samples)
+    tau_f = np.stack([result.signal(name) for name in TAU_F_SIGNALS])  # (3, t, samples)
     thrust = thruster_thrusts(vehicle, tau_f.reshape(3, -1)).reshape(len(units), *tau_f.shape[1:])
     fig, grid = time_grid(axes, len(units), sharey=True, row_height=1.9)
     t = result.time_s
@@ -701,10 +701,12 @@ def _sweep_figures(results_folder, metrics):
             yield f"envelope-{objective}", plot_envelope(metrics, objective=objective)
         else:
             yield f"step-metrics-{objective}", plot_case_step_metrics(metrics, objective)
-    series_path = results.table_path(results_folder, "timeseries")
+    from bluerov_cli import tables  # lazy: pandas, which the figures of a run do not need
+
+    series_path = tables.table_path(results_folder, "timeseries")
     if series_path is None or grid_sweep:
         return
-    series = results.read_table(series_path)
+    series = tables.read_table(series_path)
     for variable in SERIES:
         yield f"cases-{variable.split('_')[0]}", plot_case_series(
             series, variable, objectives, title=f"{SERIES[variable]} of every case")

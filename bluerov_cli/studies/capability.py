@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bluerov_cli import capability, config, results
+from bluerov_cli import capability, config, results, tables
 from bluerov_cli import sweep as chunks
+from bluerov_cli.drawing import draw_figures
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.shipped import DEFAULT_CASE
 from bluerov_cli.studies.common import (
@@ -25,14 +26,12 @@ from bluerov_cli.studies.common import (
     check_size,
     check_step,
     default_folder,
-    draw_figures,
     elapsed,
-    read_csv,
-    read_optional_csv,
     run_gains,
     stage,
     step_source,
 )
+from bluerov_cli.tables import read_csv, read_optional_csv
 
 DYNAMIC_SPEED_MARGIN = 1.2
 """The dynamic speeds reach this multiple of the largest static capability (clip) [-]."""
@@ -233,9 +232,9 @@ class CapabilityResult:
         """Write capability.csv, dynamic.csv (with the dynamic analysis), plots/capability.png
         (or ``figure_format``) and manifest.toml."""
         folder = Path(folder)
-        results.atomic_write_csv(folder / "capability.csv", self.polar)
+        tables.atomic_write_csv(folder / "capability.csv", self.polar)
         if self.grid is not None:
-            results.atomic_write_csv(folder / "dynamic.csv", self.grid)
+            tables.atomic_write_csv(folder / "dynamic.csv", self.grid)
         max_error = self.manifest["capability"]["max_error_m"]
         draw_figures(folder / "plots", "write_capability_plot",
                      {"polar": self.polar, "title": f"{self.name}: DP capability (dynamic: "

@@ -9,11 +9,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import Future
 from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
-
-import pandas as pd
 
 from bluerov_cli import config
 from bluerov_cli.errors import ConfigError, StabilityError
@@ -149,14 +146,6 @@ def check_size(path, *, scenarios: int, steps: int, recorded_values: float,
                           "--no-limits to run it anyway")
 
 
-def call_now(function, *args) -> Future:
-    """Call ``function`` here; its outcome as a finished future (a ``submit`` that runs in this
-    process, where no drawing process can be forked)."""
-    done = Future()
-    done.set_result(function(*args))
-    return done
-
-
 def check_step(scenarios, *, source: str) -> None:
     """:func:`~bluerov_cli.simulate.check_step_stability` of ``scenarios``, the refusal naming
     where the step was set: ``source`` is a file and key (``case.toml: simulation.dt_s``) or an
@@ -182,28 +171,3 @@ def check_run_size(case: config.Case, *, limits: bool = True) -> None:
 def elapsed(started: float) -> float:
     """Wall time since ``started`` (a :func:`time.perf_counter` reading) [s]."""
     return time.perf_counter() - started
-
-
-def read_csv(path: Path) -> pd.DataFrame:
-    """A CSV file a result saved, read back so that saving it again gives the same bytes.
-
-    Empty fields stay empty strings in text columns and NaN in number columns, as written.
-    """
-    return pd.read_csv(path, keep_default_na=False, na_values=[""])
-
-
-def read_optional_csv(path: Path) -> pd.DataFrame | None:
-    """:func:`read_csv` of a file a result writes only in some cases (None if absent)."""
-    return read_csv(path) if path.is_file() else None
-
-
-def draw_figures(folder: Path, function: str, arguments: dict):
-    """Call ``bluerov_cli.plots.FUNCTION(folder, **arguments)``.
-
-    The one lazy import of the studies: matplotlib costs about a second to import, so results
-    name their figures by function and draw them only when saved (possibly in another process,
-    :func:`bluerov_cli.console.plot_worker`); loading or printing a result never imports it.
-    """
-    from bluerov_cli import plots
-
-    return getattr(plots, function)(folder, **arguments)

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bluerov_cli import AXES, config, results, shipped
+from bluerov_cli import AXES, config, results, shipped, tables
+from bluerov_cli.drawing import draw_figures
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.metric_registry import BY_COLUMN, SUMMARY_METRICS
 from bluerov_cli.pid import GainSet, PIDGains
@@ -26,12 +27,11 @@ from bluerov_cli.studies.common import (
     Progress,
     check_step,
     default_folder,
-    draw_figures,
     elapsed,
-    read_csv,
     stage,
     step_source,
 )
+from bluerov_cli.tables import read_csv
 
 DEFAULT_SAMPLES = 16
 """Monte Carlo samples of a comparison unless told otherwise (as ``bluerov tune``'s)."""
@@ -141,14 +141,14 @@ class CompareStudy:
                    f"{case.name}") as update:
             simulation = simulate(scenarios, progress=update)
         inputs = [{"input": label} for label in self.labels for _ in range(case.samples)]
-        metrics = results.metrics_frame(simulation, labels=inputs)
+        metrics = tables.metrics_frame(simulation, labels=inputs)
         first = [k * case.samples for k in range(len(self.gains))]  # sample 0 of each set
-        series = results.timeseries_frame(simulation, first)
+        series = tables.timeseries_frame(simulation, first)
         series.insert(0, "input", np.repeat(self.labels, len(simulation.time_s)))
         return CompareResult(
             differences=paired_differences(metrics, self.labels), metrics=metrics,
             timeseries=series,
-            gains=results.gains_frame(dict(zip(self.labels, self.gains))),
+            gains=tables.gains_frame(dict(zip(self.labels, self.gains))),
             manifest=results.manifest(
                 command="compare", config={
                     "case": case.to_dict(), "inputs": list(self.labels), "confidence": CONFIDENCE,
@@ -168,7 +168,7 @@ def paired_differences(metrics: pd.DataFrame, labels, *,
     Parameters
     ----------
     metrics : pandas.DataFrame
-        Rows of :func:`bluerov_cli.results.metrics_frame` with an ``input`` column, the same
+        Rows of :func:`bluerov_cli.tables.metrics_frame` with an ``input`` column, the same
         samples for every input.
     labels : sequence of str
         The inputs, the reference first.
@@ -251,7 +251,7 @@ class CompareResult:
         (``figure_format`` png, svg or pdf) and manifest.toml."""
         folder = Path(folder)
         for name in ("differences", "metrics", "timeseries", "gains"):
-            results.atomic_write_csv(folder / f"{name}.csv", getattr(self, name))
+            tables.atomic_write_csv(folder / f"{name}.csv", getattr(self, name))
         case = self.manifest["config"]["case"]
         draw_figures(folder / "plots", "write_compare_plots",
                      {"series": self.timeseries, "labels": self.labels,

@@ -10,24 +10,23 @@ from pathlib import Path
 
 import pandas as pd
 
-from bluerov_cli import config, results
+from bluerov_cli import config, results, tables
+from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.errors import SimulationError
 from bluerov_cli.pid import GainSet
 from bluerov_cli.simulate import SimulationResult, simulate
 from bluerov_cli.studies.capability import warn_beyond_capability
 from bluerov_cli.studies.common import (
     Progress,
-    call_now,
     check_step,
     default_folder,
-    draw_figures,
     elapsed,
-    read_csv,
     run_gains,
     stage,
     step_source,
     with_options,
 )
+from bluerov_cli.tables import read_csv
 
 
 @dataclass(frozen=True)
@@ -79,9 +78,9 @@ class RunStudy:
             check_step(scenarios[:1], source=step_source(case, self.options.get("dt")))
             simulation = simulate(scenarios, progress=update)
         return RunResult(
-            metrics=results.metrics_frame(simulation),
-            timeseries=results.timeseries_frame(simulation),
-            gains=results.gains_frame({gains.name: gains}),
+            metrics=tables.metrics_frame(simulation),
+            timeseries=tables.timeseries_frame(simulation),
+            gains=tables.gains_frame({gains.name: gains}),
             manifest=results.manifest(command="run", config=case.to_dict(), seed=case.seed,
                                       wall_time_s=elapsed(started),
                                       inputs=results.case_files(case)),
@@ -130,7 +129,7 @@ class RunResult:
         simulation) plots/ into ``folder``.
 
         ``table_format`` ``csv`` or ``parquet`` for metrics and time series; by default metrics
-        are CSV and the time series CSV up to :data:`bluerov_cli.results.PARQUET_ROWS` rows.
+        are CSV and the time series CSV up to :data:`bluerov_cli.tables.PARQUET_ROWS` rows.
 
         ``submit(function, *args)`` returning a future draws the figures elsewhere while the
         tables are written (:func:`bluerov_cli.console.plot_worker`); by default they are drawn
@@ -145,10 +144,10 @@ class RunResult:
             figures = (submit or call_now)(draw_figures, folder / "plots", "write_run_plots",
                                        arguments)
         try:
-            results.write_table(folder, "metrics", self.metrics, table_format or "csv")
-            results.write_table(folder, "timeseries", self.timeseries,
-                                results.timeseries_format(len(self.timeseries), table_format))
-            results.atomic_write_csv(folder / "gains.csv", self.gains)
+            tables.write_table(folder, "metrics", self.metrics, table_format or "csv")
+            tables.write_table(folder, "timeseries", self.timeseries,
+                                tables.timeseries_format(len(self.timeseries), table_format))
+            tables.atomic_write_csv(folder / "gains.csv", self.gains)
             results.write_manifest(folder, self.manifest)
         except BaseException:
             if figures is not None:
@@ -161,8 +160,8 @@ class RunResult:
     def load(cls, folder) -> RunResult:
         """The result saved in ``folder`` (without the simulation)."""
         folder = Path(folder)
-        return cls(metrics=results.read_table(results.table_path(folder, "metrics")),
-                   timeseries=results.read_table(results.table_path(folder, "timeseries")),
+        return cls(metrics=tables.read_table(tables.table_path(folder, "metrics")),
+                   timeseries=tables.read_table(tables.table_path(folder, "timeseries")),
                    gains=read_csv(folder / "gains.csv"),
                    manifest=config.read_toml(folder / "manifest.toml"))
 
@@ -171,9 +170,9 @@ class RunResult:
         return {"timeseries": self.timeseries, "metrics": self.metrics}[table].copy()
 
     def to_xarray(self, table: str = "timeseries"):
-        """:meth:`to_frame` as an ``xarray.Dataset`` (:func:`bluerov_cli.results.dataset`;
+        """:meth:`to_frame` as an ``xarray.Dataset`` (:func:`bluerov_cli.tables.dataset`;
         needs the ``xarray`` extra)."""
-        return results.dataset(self.to_frame(table), table)
+        return tables.dataset(self.to_frame(table), table)
 
 
 def _figures_done(figures: Future):

@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from bluerov_cli import AXES, analysis, config, results, tuning
+from bluerov_cli import AXES, analysis, config, results, tables, tuning
+from bluerov_cli.drawing import draw_figures
 from bluerov_cli.errors import ConfigError, InfeasibleDesign
 from bluerov_cli.linearize import LINEARISATIONS
 from bluerov_cli.shipped import DEFAULT_CASE
@@ -19,13 +20,12 @@ from bluerov_cli.studies.common import (
     Progress,
     check_linearisation,
     default_folder,
-    draw_figures,
     elapsed,
-    read_csv,
     run_gains,
     stage,
     with_options,
 )
+from bluerov_cli.tables import read_csv
 
 DESIGN = {name: parameter.default for name, parameter in
           inspect.signature(analysis.sensitivity_grid).parameters.items()
@@ -291,13 +291,13 @@ class SensitivityResult:
         """The files of :meth:`save` but the manifest, their names ending in ``suffix``
         (``sensitivity-operating-point.csv`` ...), the figures in ``folder/plots``."""
         folder = Path(folder)
-        results.atomic_write_csv(folder / f"sensitivity{suffix}.csv", self.frame)
+        tables.atomic_write_csv(folder / f"sensitivity{suffix}.csv", self.frame)
         for name in self.axes:
-            results.atomic_write_csv(folder / f"determination-{name}{suffix}.csv",
+            tables.atomic_write_csv(folder / f"determination-{name}{suffix}.csv",
                                      self.matrices[name].reset_index())
-            results.atomic_write_csv(folder / f"determination-comparison-{name}{suffix}.csv",
+            tables.atomic_write_csv(folder / f"determination-comparison-{name}{suffix}.csv",
                                      self.comparisons[name])
-            results.atomic_write_csv(folder / f"table6-{name}{suffix}.csv", self.tables[name])
+            tables.atomic_write_csv(folder / f"table6-{name}{suffix}.csv", self.tables[name])
         draw_figures(folder / plots, "write_sensitivity_plots",
                      {"frame": self.frame, "matrices": self.matrices, "paper": self.paper,
                       "title": self.title, "figure_format": figure_format})

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from bluerov_cli import config, results, tuning
+from bluerov_cli import config, results, tables, tuning
 from bluerov_cli import sweep as chunks
+from bluerov_cli.drawing import draw_figures
 from bluerov_cli.environment import STREAM_KEY_VERSION
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.studies import SCHEDULER_TIMEOUT_S
@@ -22,12 +23,11 @@ from bluerov_cli.studies.common import (
     Progress,
     check_size,
     check_step,
-    draw_figures,
     elapsed,
-    read_csv,
     stage,
     step_source,
 )
+from bluerov_cli.tables import read_csv
 
 
 def ensure_objective_gains(sweep: config.Sweep, *, note=None) -> list[Path]:
@@ -205,7 +205,7 @@ class SweepStudy:
         metrics = pd.read_csv(StringIO(ran.metrics_csv))
         return SweepResult(
             metrics_csv=ran.metrics_csv, timeseries_csv=ran.timeseries_csv,
-            summary=chunks.summary_frame(metrics), gains=results.gains_frame(resolver.used),
+            summary=chunks.summary_frame(metrics), gains=tables.gains_frame(resolver.used),
             manifest=results.manifest(
                 command="sweep", config=config.read_toml(self.sweep.path), seed=self.sweep.seed,
                 wall_time_s=elapsed(started), inputs=results.sweep_files(self.sweep),
@@ -265,7 +265,7 @@ class SweepResult:
         manifest.toml.
 
         ``table_format`` ``csv`` or ``parquet`` for metrics and time series; by default metrics
-        are CSV and the time series CSV up to :data:`bluerov_cli.results.PARQUET_ROWS` rows. The
+        are CSV and the time series CSV up to :data:`bluerov_cli.tables.PARQUET_ROWS` rows. The
         CSV files are the chunks' text as written; the figures ``figure_format`` files (png, svg
         or pdf).
         """
@@ -273,15 +273,15 @@ class SweepResult:
         if (table_format or "csv") == "csv":
             results.atomic_write_text(folder / "metrics.csv", self.metrics_csv)
         else:
-            results.write_table(folder, "metrics", self.metrics, table_format)
+            tables.write_table(folder, "metrics", self.metrics, table_format)
         if self.timeseries_csv is not None:
             rows = self.timeseries_csv.count("\n") - 1  # the header line
-            if results.timeseries_format(rows, table_format) == "csv":
+            if tables.timeseries_format(rows, table_format) == "csv":
                 results.atomic_write_text(folder / "timeseries.csv", self.timeseries_csv)
             else:
-                results.write_table(folder, "timeseries", self.to_frame(), "parquet")
-        results.atomic_write_csv(folder / "summary.csv", self.summary)
-        results.atomic_write_csv(folder / "gains.csv", self.gains)
+                tables.write_table(folder, "timeseries", self.to_frame(), "parquet")
+        tables.atomic_write_csv(folder / "summary.csv", self.summary)
+        tables.atomic_write_csv(folder / "gains.csv", self.gains)
         draw_figures(folder / "plots", "write_sweep_plots",
                      {"results_folder": folder, "metrics": self.metrics,
                       "figure_format": figure_format})
@@ -294,19 +294,19 @@ class SweepResult:
             return self.metrics.copy()
         if self.timeseries_csv is None:
             return None
-        return results.read_table_text(self.timeseries_csv)
+        return tables.read_table_text(self.timeseries_csv)
 
     def to_xarray(self, table: str = "timeseries"):
-        """:meth:`to_frame` as an ``xarray.Dataset`` (:func:`bluerov_cli.results.dataset`;
+        """:meth:`to_frame` as an ``xarray.Dataset`` (:func:`bluerov_cli.tables.dataset`;
         needs the ``xarray`` extra)."""
         frame = self.to_frame(table)
-        return None if frame is None else results.dataset(frame, table)
+        return None if frame is None else tables.dataset(frame, table)
 
     @classmethod
     def load(cls, folder) -> SweepResult:
         """The result saved in ``folder``."""
         folder = Path(folder)
-        metrics, series = (results.table_path(folder, name) for name in ("metrics", "timeseries"))
+        metrics, series = (tables.table_path(folder, name) for name in ("metrics", "timeseries"))
         return cls(metrics_csv=_csv_text(metrics), timeseries_csv=_csv_text(series),
                    summary=read_csv(folder / "summary.csv"), gains=read_csv(folder / "gains.csv"),
                    manifest=config.read_toml(folder / "manifest.toml"))
@@ -318,4 +318,4 @@ def _csv_text(path: Path | None) -> str | None:
         return None
     if path.suffix == ".csv":
         return path.read_text()
-    return results.csv_text(results.read_table(path))
+    return tables.csv_text(tables.read_table(path))

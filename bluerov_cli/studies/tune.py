@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bluerov_cli import config, results, selection, tuning
+from bluerov_cli import config, results, selection, tables, tuning
+from bluerov_cli.drawing import draw_figures
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.metrics import loop_margins
 from bluerov_cli.pid import GainSet
@@ -28,12 +29,10 @@ from bluerov_cli.studies.common import (
     Progress,
     check_linearisation,
     default_folder,
-    draw_figures,
     elapsed,
-    read_csv,
-    read_optional_csv,
     stage,
 )
+from bluerov_cli.tables import read_csv, read_optional_csv
 
 REFINE_ORDER = ("yaw", "surge", "sway")
 """Order in which ``--refine`` refines the axes, each with those before it refined."""
@@ -465,13 +464,13 @@ class TuneResult:
         nonlinear.csv and misses.csv (when there), gains.toml, plots/ (with the figures'
         inputs; ``figure_format`` png, svg or pdf) and manifest.toml."""
         folder = Path(folder)
-        results.atomic_write_csv(folder / "evaluation.csv", self.evaluation)
-        results.atomic_write_csv(folder / "coupling.csv", self.coupling)
+        tables.atomic_write_csv(folder / "evaluation.csv", self.evaluation)
+        tables.atomic_write_csv(folder / "coupling.csv", self.coupling)
         for name, frame in (("evaluation-still-water", self.evaluation_still_water),
                             ("grid", self.grid), ("nonlinear", self.nonlinear),
                             ("misses", self.misses)):
             if frame is not None:
-                results.atomic_write_csv(folder / f"{name}.csv", frame)
+                tables.atomic_write_csv(folder / f"{name}.csv", frame)
         results.atomic_write_text(folder / "gains.toml", config.dump_toml(self.gains))
         if self.figures is not None:
             draw_figures(folder / "plots", "write_tuning_plots",

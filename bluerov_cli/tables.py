@@ -1,0 +1,240 @@
+"""The tables of results: frames of a simulation, and their files (CSV, Parquet, xarray).
+
+Written through :func:`bluerov_cli.results.atomic_write_text` (a temporary file and a rename)
+with a fixed float format, so that equal runs give equal bytes.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from io import StringIO
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bluerov_cli.dynamics import thruster_thrusts
+from bluerov_cli.layout import (
+    CSV_DEGREES,
+    STATES,
+    TAU_F_SIGNALS,
+    THRUST_COLUMNS,
+    TIMESERIES_COLUMNS,
+    TIMESERIES_UNITS,
+)
+from bluerov_cli.metric_registry import AXIS_UNITS, METRICS
+from bluerov_cli.results import FILE_MODE, atomic_write_text
+
+CSV_FLOAT_FORMAT = "%.10g"
+"""Ten significant digits: stable text, far below any physical tolerance."""
+
+
+def csv_text(frame: pd.DataFrame) -> str:
+    """A table as CSV text, with a fixed float format so that equal runs give equal bytes."""
+    return frame.to_csv(index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
+
+
+def atomic_write_csv(path, frame: pd.DataFrame) -> None:
+    """Write a table as CSV atomically (:func:`csv_text`)."""
+    atomic_write_text(path, csv_text(frame))
+
+
+def metrics_frame(result, *, labels=None, axis_labels=None) -> pd.DataFrame:
+    """Time-domain metrics of a :class:`~bluerov_cli.simulate.SimulationResult`.
+
+    One row per scenario and axis: identifiers, the axis's ``unit``, one column per entry of
+    :data:`bluerov_cli.metric_registry.METRICS` in its unit on the axis (heading errors in
+    degrees), status and divergence time [s].
+
+    Parameters
+    ----------
+    result : SimulationResult
+    labels : sequence of dict, optional
+        Extra identifying columns per scenario (e.g. objective, sweep parameters), put first.
+    axis_labels : sequence of dict, optional
+        Extra columns per scenario and axis, ``{axis: {column: value}}``, put last (e.g. the
+        linear metrics of the scenario's gains).
+    """
+    per_axis = result.axis_metrics()
+    status = result.status
+    rows = []
+    for c, sc in enumerate(result.scenarios):
+        for axis in per_axis:
+            row = dict(labels[c]) if labels is not None else {}
+            row.update({"case": sc.name, "scenario": sc.index, "sample": sc.sample,
+                        "seed": sc.seed, "axis": axis, "unit": AXIS_UNITS[axis]})
+            row.update({m.column: m.to_csv(axis, float(per_axis[axis][m.key][c]))
+                        for m in METRICS})
+            row.update({"status": status[c], "diverged_at_s": float(result.diverged_at_s[c])})
+            if axis_labels is not None:
+                row.update(axis_labels[c].get(axis, {}))
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def gains_frame(gain_sets: dict) -> pd.DataFrame:
+    """Every gain set used: one row per set and axis (kp, ki, kd, n and provenance)."""
+    rows = []
+    for label, gains in gain_sets.items():
+        for axis in ("surge", "sway", "yaw"):
+            g = gains[axis]
+            rows.append({"gains": label, "axis": axis, "kp": g.kp, "ki": g.ki, "kd": g.kd,
+                         "n": g.n, "source": str(gains.provenance.get("source", ""))})
+    return pd.DataFrame(rows)
+
+
+def timeseries_frame(result, columns=None) -> pd.DataFrame:
+    """Trajectories in long format (one row per scenario and record time), angles in degrees:
+    the columns and units of :data:`bluerov_cli.layout.TIMESERIES_COLUMNS`, and for a vehicle
+    with thrusters each thruster's thrust [N] (:data:`bluerov_cli.layout.THRUST_COLUMNS`).
+
+    Parameters
+    ----------
+    result : bluerov_cli.simulate.SimulationResult
+    columns : sequence of int, optional
+        Scenarios to include (all by default).
+    """
+    columns = range(len(result.scenarios)) if columns is None else list(columns)
+    blocks = []
+    for c in columns:
+        scenario = result.scenarios[c]
+        block = {"case": scenario.name, "sample": scenario.sample, "scenario": scenario.index,
+                 "time_s": result.time_s}
+        for name in result.signals:
+            block[name] = result.signal(name)[:, c]
+        if scenario.vehicle.thrusters is not None and set(TAU_F_SIGNALS) <= set(result.signals):
+            # Each thruster's thrust, a function of the recorded tau_f (no state of its own).
+            thrusts = thruster_thrusts(scenario.vehicle, [block[name] for name in TAU_F_SIGNALS])
+            block.update(zip(THRUST_COLUMNS, thrusts))
+        blocks.append(pd.DataFrame(block))
+    frame = pd.concat(blocks, ignore_index=True)
+    for name in result.signals:
+        if STATES.rows[STATES.index(name)].unit in CSV_DEGREES:
+            frame[name] = np.degrees(frame[name])
+    return frame.rename(columns=TIMESERIES_COLUMNS)
+
+
+TABLE_FORMATS = ("csv", "parquet")
+"""The formats of ``metrics`` and ``timeseries`` tables (``--format``)."""
+
+PARQUET_ROWS = 1_000_000
+"""Time series of more rows than this are written as Parquet when no format is chosen (a CSV of
+that size is some 110 MB); metrics, gains and summaries stay CSV unless Parquet is chosen."""
+
+
+def timeseries_format(rows: int, chosen: str | None = None) -> str:
+    """The format of a time series of ``rows`` rows: ``chosen``, else CSV up to
+    :data:`PARQUET_ROWS` rows and Parquet beyond."""
+    return chosen or ("parquet" if rows > PARQUET_ROWS else "csv")
+
+
+def atomic_write_parquet(path, frame: pd.DataFrame) -> None:
+    """Write a table as Parquet (pyarrow) through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        frame.to_parquet(tmp, engine="pyarrow", index=False)
+        os.chmod(tmp, FILE_MODE)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_table(folder, name: str, frame: pd.DataFrame, table_format: str = "csv") -> Path:
+    """Write ``frame`` as ``folder/NAME.csv`` or ``folder/NAME.parquet``; returns the path."""
+    if table_format not in TABLE_FORMATS:
+        raise ValueError(f"unknown table format {table_format!r}; expected csv or parquet")
+    path = Path(folder) / f"{name}.{table_format}"
+    (atomic_write_csv if table_format == "csv" else atomic_write_parquet)(path, frame)
+    return path
+
+
+def table_path(folder, name: str) -> Path | None:
+    """``folder/NAME.parquet`` or ``folder/NAME.csv``, whichever a result wrote (None: neither)."""
+    for table_format in TABLE_FORMATS:
+        path = Path(folder) / f"{name}.{table_format}"
+        if path.is_file():
+            return path
+    return None
+
+
+def read_table(path) -> pd.DataFrame:
+    """A table a result wrote, CSV or Parquet by its suffix (CSV as :func:`read_table_text`)."""
+    path = Path(path)
+    if path.suffix == ".parquet":
+        return pd.read_parquet(path, engine="pyarrow")
+    return read_table_text(path.read_text(encoding="utf-8"))
+
+
+def read_table_text(text: str) -> pd.DataFrame:
+    """A CSV table's text as a frame (:func:`read_csv`)."""
+    return read_csv(StringIO(text))
+
+
+def read_csv(path: Path) -> pd.DataFrame:
+    """A CSV file a result saved, read back so that saving it again gives the same bytes.
+
+    Empty fields stay empty strings in text columns and NaN in number columns, as written.
+    """
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])  # a path or a text buffer
+
+
+def read_optional_csv(path: Path) -> pd.DataFrame | None:
+    """:func:`read_csv` of a file a result writes only in some cases (None if absent)."""
+    return read_csv(path) if path.is_file() else None
+
+
+
+def timeseries_dataset(frame: pd.DataFrame):
+    """A time-series table as an ``xarray.Dataset`` on dimensions ``(scenario, time_s)``.
+
+    The data variables are the signal columns of :data:`bluerov_cli.layout.TIMESERIES_UNITS`
+    (same names, same units: angles in degrees) and the thrusters' columns
+    (:data:`bluerov_cli.layout.THRUST_COLUMNS`, N), each with its ``units`` attribute; every
+    other column (case, sample, objective, ...) is a coordinate along ``scenario``.
+    """
+    import xarray  # lazy: an optional dependency (the ``xarray`` extra)
+
+    units = {**TIMESERIES_UNITS, **dict.fromkeys(THRUST_COLUMNS, "N")}
+    signals = [column for column in frame.columns if column in units]
+    labels = [column for column in frame.columns
+              if column not in signals and column not in ("scenario", "time_s")]
+    dataset = xarray.Dataset.from_dataframe(frame.set_index(["scenario", "time_s"])[signals])
+    per_scenario = frame.drop_duplicates("scenario").set_index("scenario")
+    dataset = dataset.assign_coords({label: ("scenario", per_scenario.loc[
+        dataset["scenario"].to_numpy(), label].to_numpy()) for label in labels})
+    for signal in signals:
+        dataset[signal].attrs["units"] = units[signal]
+    dataset["time_s"].attrs["units"] = "s"
+    return dataset
+
+
+METRIC_UNITS = {"rise_time_s": "s", "settling_time_s": "s", "overshoot_pct": "%",
+                "saturation_time_s": "s", "diverged_at_s": "s"}
+"""Units of the metrics columns that have one unit on every axis (the error metrics are in
+the ``unit`` of their row, :data:`AXIS_UNITS`)."""
+
+
+def metrics_dataset(frame: pd.DataFrame):
+    """A metrics table as an ``xarray.Dataset`` on dimensions ``(scenario, axis)``, with the
+    columns' names and units (``units`` attributes; ``unit`` is a coordinate along ``axis``)."""
+    import xarray  # lazy: an optional dependency (the ``xarray`` extra)
+
+    table = frame.drop(columns="unit").set_index(["scenario", "axis"])
+    dataset = xarray.Dataset.from_dataframe(table)
+    dataset = dataset.assign_coords(unit=("axis", [AXIS_UNITS[a] for a in
+                                                   dataset["axis"].to_numpy()]))
+    for column, unit in METRIC_UNITS.items():
+        if column in dataset:
+            dataset[column].attrs["units"] = unit
+    return dataset
+
+
+def dataset(frame: pd.DataFrame, table: str):
+    """A ``timeseries`` or ``metrics`` table as an ``xarray.Dataset``
+    (:func:`timeseries_dataset`, :func:`metrics_dataset`)."""
+    return {"timeseries": timeseries_dataset, "metrics": metrics_dataset}[table](frame)
