@@ -242,7 +242,7 @@ def out_option(default: str) -> typer.Option:
 def _destination(folder: Path, *, force: bool, also: Path | None = None) -> Path:
     """The results folder, refused if it exists unless ``--force`` (and so is ``also``, a file
     written beside it)."""
-    from bluerov_cli import results  # lazy: pandas, for start-up time
+    from bluerov_cli import results  # lazy: NumPy, the configuration, for start-up time
 
     folder = results.check_destination(folder, force=force)
     if also is not None and also.exists() and not force:
@@ -254,7 +254,7 @@ def _save(result, folder: Path, figure_format: FigureFormat = FigureFormat.PNG,
           **options) -> None:
     """``result.save`` into a staged folder that replaces ``folder`` whole when it is written,
     its figures as ``figure_format`` files."""
-    from bluerov_cli import results  # lazy: pandas, for start-up time
+    from bluerov_cli import results  # lazy: NumPy, the configuration, for start-up time
 
     with results.staged_folder(folder) as staging:
         result.save(staging, figure_format=figure_format.value, **options)
@@ -597,7 +597,7 @@ def schema(
     present = [str(p) for p in targets.values() if p.exists()]
     if present and not force:
         raise fail(f"{present[0]}: exists; use --force to replace it", 2)
-    from bluerov_cli import results  # lazy: pandas, for start-up time
+    from bluerov_cli import results  # lazy: NumPy, the configuration, for start-up time
 
     with handled_errors():
         out_dir.mkdir(parents=True, exist_ok=True)

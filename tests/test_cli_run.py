@@ -262,6 +262,34 @@ def test_the_figures_process_is_forked_before_the_run_loads_pandas_and_the_numer
     assert done.stdout.strip() == "[]"
 
 
+def test_a_run_sets_its_figures_going_before_it_loads_pandas(tmp_path):
+    """The simulation and the figures' submission need no pandas (imported only for the
+    tables, while the figures are drawn); the tables are the same when made afterwards."""
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from concurrent.futures import Future\n"
+            "from bluerov_cli.config import load_case\n"
+            "from bluerov_cli.studies.run import RunStudy\n"
+            "result = RunStudy(load_case(sys.argv[1])).run()\n"
+            "seen = ['pandas' in sys.modules]\n"
+            "def submit(*args):\n"
+            "    seen.append('pandas' in sys.modules)\n"
+            "    done = Future()\n"
+            "    done.set_result(None)\n"
+            "    return done\n"
+            "result.save(sys.argv[2], submit=submit)\n"
+            "print(seen, 'pandas' in sys.modules)\n")
+    done = subprocess.run([sys.executable, "-c", code, str(BASE), str(tmp_path / "run")],
+                          capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[False, False] True"
+    result = invoke("run", BASE, "--out", tmp_path / "cli")
+    assert result.exit_code == 0, result.output
+    for name in ("metrics.csv", "timeseries.csv", "gains.csv"):
+        assert (tmp_path / "run" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes()
+
+
 def test_table_headers_keep_their_units_and_nothing_is_cut(tmp_path):
     """The run's table at CliRunner's 80 columns: the units in brackets are text, not rich
     markup, and a header too wide for its column wraps instead of ending in an ellipsis."""

@@ -25,6 +25,7 @@ from bluerov_cli.studies.common import (
     Progress,
     check_size,
     check_step,
+    current_warning,
     default_folder,
     elapsed,
     run_gains,
@@ -40,31 +41,6 @@ NO_ALLOCATION_NOTE = ("the simulated vehicle applies its thrusters' mixed force 
                       "mixing) where the vehicle file has [thrusters], else the per-axis clip "
                       "of [propulsion]")
 """Said in the manifest and the command's output."""
-
-
-def current_warning(case: config.Case) -> str | None:
-    """One line if the case's mean current is beyond the static capability (of what the
-    simulation applies) in its direction relative to the set-point heading, else None."""
-    direction = case.current.heading_deg - math.degrees(case.setpoint[2])
-    limits = capability.force_limits(case.vehicle, "applied")
-    force = capability.holding_force(case.vehicle, case.current.speed_mps, direction)
-    if limits.attainable_scale(force) >= 1.0:  # held: no need to search for the limit speed
-        return None
-    held = capability.static_speed(case.vehicle, direction, limits)
-    return (f"warning: {case.name}: the mean current, {case.current.speed_mps:g} m/s toward "
-            f"{direction:g} deg off the heading, is beyond what {case.vehicle.name}'s thrust "
-            f"holds there ({held:.3g} m/s): it will drift (bluerov capability)")
-
-
-def warn_beyond_capability(cases, note=None) -> None:
-    """``note(line)`` of :func:`current_warning` for each case that has one (nothing without
-    ``note``)."""
-    if note is None:
-        return
-    for case in cases:
-        line = current_warning(case)
-        if line is not None:
-            note(line)
 
 
 CURRENT_GRID_KEYS = ("speed_mps", "heading_deg")

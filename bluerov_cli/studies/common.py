@@ -7,12 +7,13 @@ This layer reads and writes files (through :mod:`bluerov_cli.config` and
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 
-from bluerov_cli import config
+from bluerov_cli import capability, config
 from bluerov_cli.errors import ConfigError, StabilityError
 from bluerov_cli.layout import RECORDED_SIGNALS
 from bluerov_cli.linearize import parse_linearisation, snapshot_time_error
@@ -171,3 +172,28 @@ def check_run_size(case: config.Case, *, limits: bool = True) -> None:
 def elapsed(started: float) -> float:
     """Wall time since ``started`` (a :func:`time.perf_counter` reading) [s]."""
     return time.perf_counter() - started
+
+
+def current_warning(case: config.Case) -> str | None:
+    """One line if the case's mean current is beyond the static capability (of what the
+    simulation applies) in its direction relative to the set-point heading, else None."""
+    direction = case.current.heading_deg - math.degrees(case.setpoint[2])
+    limits = capability.force_limits(case.vehicle, "applied")
+    force = capability.holding_force(case.vehicle, case.current.speed_mps, direction)
+    if limits.attainable_scale(force) >= 1.0:  # held: no need to search for the limit speed
+        return None
+    held = capability.static_speed(case.vehicle, direction, limits)
+    return (f"warning: {case.name}: the mean current, {case.current.speed_mps:g} m/s toward "
+            f"{direction:g} deg off the heading, is beyond what {case.vehicle.name}'s thrust "
+            f"holds there ({held:.3g} m/s): it will drift (bluerov capability)")
+
+
+def warn_beyond_capability(cases, note=None) -> None:
+    """``note(line)`` of :func:`current_warning` for each case that has one (nothing without
+    ``note``)."""
+    if note is None:
+        return
+    for case in cases:
+        line = current_warning(case)
+        if line is not None:
+            note(line)

@@ -7,15 +7,13 @@ from concurrent.futures import Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
-
-from bluerov_cli import config, results, tables
+from bluerov_cli import config, results
 from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.errors import SimulationError
 from bluerov_cli.pid import GainSet
 from bluerov_cli.simulate import SimulationResult, simulate
-from bluerov_cli.studies.capability import warn_beyond_capability
 from bluerov_cli.studies.common import (
     Progress,
     check_step,
@@ -24,9 +22,12 @@ from bluerov_cli.studies.common import (
     run_gains,
     stage,
     step_source,
+    warn_beyond_capability,
     with_options,
 )
-from bluerov_cli.tables import read_csv
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @dataclass(frozen=True)
@@ -78,38 +79,64 @@ class RunStudy:
             check_step(scenarios[:1], source=step_source(case, self.options.get("dt")))
             simulation = simulate(scenarios, progress=update)
         return RunResult(
-            metrics=tables.metrics_frame(simulation),
-            timeseries=tables.timeseries_frame(simulation),
-            gains=tables.gains_frame({gains.name: gains}),
             manifest=results.manifest(command="run", config=case.to_dict(), seed=case.seed,
                                       wall_time_s=elapsed(started),
                                       inputs=results.case_files(case)),
-            simulation=simulation)
+            simulation=simulation, gain_set=gains)
 
 
 @dataclass(frozen=True, eq=False)  # tables inside: equal results compare by their files
 class RunResult:
     """The tables of a run, and the simulation behind them while it is in memory.
 
+    A run just simulated makes each table from its simulation when it is first asked for
+    (importing pandas then: :meth:`save` sets the figures going first); a loaded one reads
+    them from its files.
+
     Attributes
     ----------
-    metrics : pandas.DataFrame
-        One row per sample and axis (``metrics.csv``).
-    timeseries : pandas.DataFrame
-        Long format, one row per sample and record time (``timeseries.csv``).
-    gains : pandas.DataFrame
-        The gain set per axis (``gains.csv``).
     manifest : dict
         ``manifest.toml``.
     simulation : SimulationResult or None
-        Needed only for the figures; None for a loaded result.
+        The run's simulation; None for a loaded result.
+    gain_set : GainSet or None
+        The gains the run used; None for a loaded result.
+    frames : dict
+        The tables made or read so far, by name (:attr:`metrics`, :attr:`timeseries`,
+        :attr:`gains`).
     """
 
-    metrics: pd.DataFrame
-    timeseries: pd.DataFrame
-    gains: pd.DataFrame
     manifest: dict
     simulation: SimulationResult | None = field(default=None, repr=False)
+    gain_set: GainSet | None = field(default=None, repr=False)
+    frames: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def metrics(self) -> pd.DataFrame:
+        """One row per sample and axis (``metrics.csv``)."""
+        return self._frame("metrics")
+
+    @property
+    def timeseries(self) -> pd.DataFrame:
+        """Long format, one row per sample and record time (``timeseries.csv``)."""
+        return self._frame("timeseries")
+
+    @property
+    def gains(self) -> pd.DataFrame:
+        """The gain set per axis (``gains.csv``)."""
+        return self._frame("gains")
+
+    def _frame(self, name: str) -> pd.DataFrame:
+        if name not in self.frames:
+            from bluerov_cli import tables  # lazy: pandas, once the figures are under way
+
+            if name == "metrics":
+                self.frames[name] = tables.metrics_frame(self.simulation)
+            elif name == "timeseries":
+                self.frames[name] = tables.timeseries_frame(self.simulation)
+            else:
+                self.frames[name] = tables.gains_frame({self.gain_set.name: self.gain_set})
+        return self.frames[name]
 
     @property
     def case_name(self) -> str:
@@ -144,6 +171,8 @@ class RunResult:
             figures = (submit or call_now)(draw_figures, folder / "plots", "write_run_plots",
                                        arguments)
         try:
+            from bluerov_cli import tables  # lazy: pandas, imported while the figures are drawn
+
             tables.write_table(folder, "metrics", self.metrics, table_format or "csv")
             tables.write_table(folder, "timeseries", self.timeseries,
                                 tables.timeseries_format(len(self.timeseries), table_format))
@@ -159,11 +188,13 @@ class RunResult:
     @classmethod
     def load(cls, folder) -> RunResult:
         """The result saved in ``folder`` (without the simulation)."""
+        from bluerov_cli import tables  # lazy: pandas, for start-up time (save, _frame)
+
         folder = Path(folder)
-        return cls(metrics=tables.read_table(tables.table_path(folder, "metrics")),
-                   timeseries=tables.read_table(tables.table_path(folder, "timeseries")),
-                   gains=read_csv(folder / "gains.csv"),
-                   manifest=config.read_toml(folder / "manifest.toml"))
+        frames = {name: tables.read_table(tables.table_path(folder, name))
+                  for name in ("metrics", "timeseries")}
+        frames["gains"] = tables.read_csv(folder / "gains.csv")
+        return cls(manifest=config.read_toml(folder / "manifest.toml"), frames=frames)
 
     def to_frame(self, table: str = "timeseries") -> pd.DataFrame:
         """The ``timeseries`` or ``metrics`` table, with the files' columns and units."""
@@ -172,6 +203,8 @@ class RunResult:
     def to_xarray(self, table: str = "timeseries"):
         """:meth:`to_frame` as an ``xarray.Dataset`` (:func:`bluerov_cli.tables.dataset`;
         needs the ``xarray`` extra)."""
+        from bluerov_cli import tables  # lazy: pandas (in to_frame's tables already)
+
         return tables.dataset(self.to_frame(table), table)
 
 

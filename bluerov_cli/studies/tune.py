@@ -24,13 +24,13 @@ from bluerov_cli.errors import ConfigError
 from bluerov_cli.metrics import loop_margins
 from bluerov_cli.pid import GainSet
 from bluerov_cli.shipped import DEFAULT_CASE
-from bluerov_cli.studies.capability import warn_beyond_capability
 from bluerov_cli.studies.common import (
     Progress,
     check_linearisation,
     default_folder,
     elapsed,
     stage,
+    warn_beyond_capability,
 )
 from bluerov_cli.tables import read_csv, read_optional_csv
 
