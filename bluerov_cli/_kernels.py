@@ -33,6 +33,7 @@ from numba import njit, types
 from numba.core.caching import FunctionCache
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import FunctionPass, register_pass
+from numba.core.dispatcher import Dispatcher
 from numba.core.runtime import rtsys
 from numba.core.typed_passes import NopythonTypeInference
 from numba.extending import overload, register_jitable
@@ -212,8 +213,9 @@ def cached_kernel(pipeline_class=KernelCompiler, **options):
     """``njit(cache=True, pipeline_class=pipeline_class, **options)``, its cache a
     :class:`_KernelCache`: the decorator of every kernel the engine calls from Python."""
     def compile_kernel(function):
-        kernel = njit(cache=True, pipeline_class=pipeline_class, **options)(function)
-        kernel._cache = _KernelCache(kernel.py_func)  # what enable_caching() set, loading faster
+        kernel = njit(pipeline_class=pipeline_class, **options)(function)
+        if isinstance(kernel, Dispatcher):  # not the function itself (NUMBA_DISABLE_JIT)
+            kernel._cache = _KernelCache(kernel.py_func)  # what cache=True would set
         return kernel
 
     return compile_kernel

@@ -36,7 +36,6 @@ from bluerov_cli.errors import (
     StabilityError,
     Terminated,
 )
-from bluerov_cli.processes import die_with_parent, forked_pool, stop_pool
 
 console = Console(stderr=True)
 """Messages, progress and errors (stderr)."""
@@ -270,28 +269,27 @@ def bars(quiet: bool):
 
 @contextmanager
 def plot_worker():
-    """A process that imports matplotlib and the studies while this one loads the case and
-    simulates, then draws, in two processes once the tables are written.
+    """A process that imports matplotlib while this one loads the case and simulates, then
+    draws the figures, in two processes, while this one writes the tables.
 
     The figures of a run cost more than the simulation; drawing them in a second process
     uses the second core. It is forked first (a command enters this before it imports the
-    studies, pandas and the numerics), so that its imports overlap this process's, and once
-    this process has written the tables the figures are shared with a fork of that one
-    (:func:`_draw_halves`). Without ``fork`` the figures are drawn in this process. Yields
-    ``submit(draw_figures, folder, function, arguments)`` returning a future
-    (:func:`bluerov_cli.drawing.draw_figures`; ``function`` takes ``share``).
+    studies, pandas and the numerics), so that its imports overlap this process's, and it
+    shares the figures with a fork of itself (:func:`_draw_halves`). Without ``fork`` the
+    figures are drawn in this process. Yields ``submit(draw_figures, folder, function,
+    arguments)`` returning a future (:func:`bluerov_cli.drawing.draw_figures`; ``function``
+    takes ``share``).
     """
     if "fork" not in multiprocessing.get_all_start_methods():
         yield call_now
         return
-    # What is loaded by now outlives the figures: the collector leaves it out of its scans
-    # while they are drawn, here and in the fork (whose memory pages it then leaves shared).
-    gc.freeze()
+    from bluerov_cli.processes import forked_pool, stop_pool  # lazy: multiprocessing's pools
+
     try:
         pool = forked_pool(1, initializer=_import_plots)  # dies with this process, kill -9 too
         pool.submit(int)  # start the worker now, so that its imports overlap this process's
         try:
-            yield partial(pool.submit, _draw_halves)
+            yield partial(_submit_frozen, pool)
         except BaseException:
             stop_pool(pool)
             raise
@@ -300,10 +298,20 @@ def plot_worker():
         gc.unfreeze()
 
 
+def _submit_frozen(pool, *args):
+    # What is loaded by now (the imports, the simulation) outlives the figures: the collector
+    # leaves it out of its scans while they are drawn and the tables written.
+    gc.freeze()
+    return pool.submit(_draw_halves, *args)
+
+
 def _import_plots():
-    # In the worker only: matplotlib, and the simulation's result its tasks are given.
+    # In the worker only: matplotlib, and the simulation's result its tasks are given; frozen,
+    # so that the collector skips them here and in the fork, whose memory pages stay shared.
     import bluerov_cli.plots  # noqa: F401
     import bluerov_cli.simulate  # noqa: F401
+
+    gc.freeze()
 
 
 def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
@@ -314,6 +322,8 @@ def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
     The fork dies with this process; its error, if any, is raised here once this process's
     share is drawn.
     """
+    from bluerov_cli.processes import die_with_parent  # lazy: loaded by plot_worker by now
+
     parent = os.getpid()
     reader, writer = os.pipe()
     child = os.fork()

@@ -188,7 +188,6 @@ def read_optional_csv(path: Path) -> pd.DataFrame | None:
     return read_csv(path) if path.is_file() else None
 
 
-
 def timeseries_dataset(frame: pd.DataFrame):
     """A time-series table as an ``xarray.Dataset`` on dimensions ``(scenario, time_s)``.
 

@@ -245,7 +245,7 @@ def test_python_dash_m_works():
     assert done.stdout.startswith("bluerov ")
 
 
-def test_the_figures_process_is_forked_before_the_run_loads_pandas_and_the_numerics():
+def test_the_figures_process_is_forked_before_the_run_loads_pandas_and_the_numerics(tmp_path):
     """``bluerov run`` forks its figures' process first, so that matplotlib's import overlaps
     the case's: nothing on the way there (the command line, the error handling, the pool)
     loads pandas, numba or the studies."""
@@ -253,13 +253,19 @@ def test_the_figures_process_is_forked_before_the_run_loads_pandas_and_the_numer
     import sys
 
     code = ("import sys\n"
-            "from bluerov_cli import cli, console\n"
-            "with console.handled_errors(), console.plot_worker():\n"
-            "    print(sorted({'pandas', 'numba', 'bluerov_cli.studies.common'} "
-            "& set(sys.modules)))\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True)
+            "from bluerov_cli import cli, processes\n"
+            "fork = processes.forked_pool\n"
+            "def forked_pool(*args, **options):\n"
+            "    print(sorted({'pandas', 'numba', 'bluerov_cli.studies.run'} & set(sys.modules)))\n"
+            "    return fork(*args, **options)\n"
+            "processes.forked_pool = forked_pool\n"
+            "cli.app(sys.argv[1:])\n")
+    done = subprocess.run([sys.executable, "-c", code, "run", str(BASE), "--out",
+                           str(tmp_path / "run"), "--duration", "5", "--quiet"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+    assert (tmp_path / "run" / "plots" / "positions.png").is_file()
 
 
 def test_a_run_sets_its_figures_going_before_it_loads_pandas(tmp_path):
@@ -346,9 +352,10 @@ def test_the_entry_point_leaves_its_objects_to_the_system_at_exit(monkeypatch):
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="the figures' process needs fork")
-def test_the_figures_process_leaves_the_collector_as_it_was():
+def test_the_figures_process_leaves_the_collector_as_it_was(tmp_path):
     import gc
 
-    with console.plot_worker():
+    with console.plot_worker() as submit:
+        assert submit(_draw_share, tmp_path, "figures", {"fail": ()}).result()
         assert gc.get_freeze_count() > 0  # while the figures are drawn
     assert gc.get_freeze_count() == 0

@@ -2,8 +2,9 @@
 
 The numerics are :mod:`bluerov_cli.capability`; this module reads the files, runs the static
 curves and the one batch of the dynamic analysis, and owns the result's files. It also gives the
-one-line warning of a case whose mean current is beyond the static capability
-(:func:`current_warning`), which ``run``, ``tune`` and ``sweep`` print.
+sweep's warnings of mean currents beyond the static capability
+(:func:`warn_sweep_beyond_capability`, a case's line from
+:func:`bluerov_cli.studies.common.current_warning`, which ``run`` and ``tune`` print).
 """
 
 from __future__ import annotations
@@ -48,8 +49,8 @@ CURRENT_GRID_KEYS = ("speed_mps", "heading_deg")
 
 
 def warn_sweep_beyond_capability(sweep: config.Sweep, note=None) -> None:
-    """:func:`warn_beyond_capability` of a sweep: per case, the first of its grid's mean
-    currents beyond the static capability and how many of them are."""
+    """:func:`~bluerov_cli.studies.common.warn_beyond_capability` of a sweep: per case, the
+    first of its grid's mean currents beyond the static capability and how many of them are."""
     if note is None:
         return
     grid = {key: values for key, values in sweep.grid.items() if key in CURRENT_GRID_KEYS}

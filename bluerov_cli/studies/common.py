@@ -1,8 +1,9 @@
 """What the studies share: the gains a case runs with, option checks, default folder names and
-the CSV reading of a saved result.
+the warning of a case whose mean current is beyond the static capability.
 
-This layer reads and writes files (through :mod:`bluerov_cli.config` and
-:mod:`bluerov_cli.results`); the numerics it calls never do.
+This layer reads and writes files (through :mod:`bluerov_cli.config`, :mod:`bluerov_cli.results`
+and :mod:`bluerov_cli.tables`); the numerics it calls never do. Free of pandas, so that a run
+loads it only for its tables (:class:`bluerov_cli.studies.run.RunResult`).
 """
 
 from __future__ import annotations

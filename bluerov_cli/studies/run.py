@@ -109,7 +109,7 @@ class RunResult:
     manifest: dict
     simulation: SimulationResult | None = field(default=None, repr=False)
     gain_set: GainSet | None = field(default=None, repr=False)
-    frames: dict = field(default_factory=dict, repr=False)
+    frames: dict = field(default_factory=dict, init=False, repr=False)
 
     @property
     def metrics(self) -> pd.DataFrame:
@@ -194,7 +194,9 @@ class RunResult:
         frames = {name: tables.read_table(tables.table_path(folder, name))
                   for name in ("metrics", "timeseries")}
         frames["gains"] = tables.read_csv(folder / "gains.csv")
-        return cls(manifest=config.read_toml(folder / "manifest.toml"), frames=frames)
+        result = cls(manifest=config.read_toml(folder / "manifest.toml"))
+        result.frames.update(frames)
+        return result
 
     def to_frame(self, table: str = "timeseries") -> pd.DataFrame:
         """The ``timeseries`` or ``metrics`` table, with the files' columns and units."""
