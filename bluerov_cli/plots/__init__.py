@@ -309,7 +309,8 @@ def plot_loop_bode(loops: dict, *, margins: dict, axes=None, title=None):
         bottom.set_ylabel("phase [deg]")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    if axes is None:
+        fixed_margins(fig, top=0.75, hspace=0.12, wspace=0.32)
     return fig
 
 
@@ -355,7 +356,8 @@ def plot_linear_steps(closed_loops: dict, *, axes=None, title=None, t_final=None
     mark_legend(panels[0])
     if title:
         panels[0].set_title(title)
-    fig.tight_layout()
+    if axes is None:
+        fixed_margins(fig, top=0.4, hspace=0.38)
     return fig
 
 
