@@ -32,6 +32,7 @@ from bluerov_cli.console import (
     done_line,
     error_line,
     fail,
+    figures_in_halves,
     fmt,
     handled_errors,
     note,
@@ -427,7 +428,7 @@ def tune(
         folder = _destination(out_dir or study.default_folder(
             objective_given=objective is not None), force=force, also=gains_out)
         result = study.run(bars(quiet), note=None if quiet else note)
-        _save(result, folder, figure_format)
+        _save(result, folder, figure_format, submit=figures_in_halves)
         if gains_out is not None and not result.withheld:
             result.write_gains(gains_out)
     print_tuning(result, folder, gains_out, quiet=quiet, started=start)

@@ -11,6 +11,7 @@ import multiprocessing
 import os
 import pickle
 import time
+from concurrent.futures import Future
 from contextlib import contextmanager
 from datetime import timedelta
 from functools import partial
@@ -312,6 +313,21 @@ def _import_plots():
     import bluerov_cli.simulate  # noqa: F401
 
     gc.freeze()
+
+
+def figures_in_halves(draw_figures, folder, function, arguments) -> Future:
+    """A ``submit`` that draws the figures in this process and a fork of it, half each
+    (:func:`_draw_halves`), for a command that has matplotlib loaded by the time it saves; in
+    this process alone without ``fork``. Returns the finished future."""
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return call_now(draw_figures, folder, function, arguments)
+    import bluerov_cli.plots  # noqa: F401  (matplotlib, once, before the fork)
+
+    gc.freeze()  # what is loaded outlives the figures: both processes' collections skip it
+    try:
+        return call_now(_draw_halves, draw_figures, folder, function, arguments)
+    finally:
+        gc.unfreeze()
 
 
 def _draw_halves(draw_figures, folder, function, arguments) -> tuple:

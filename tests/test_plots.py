@@ -2,6 +2,8 @@
 maps that say when they are constant, and the file formats."""
 
 import math
+import os
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -372,3 +374,39 @@ def test_the_shares_of_the_run_figures_are_the_whole_figures_to_the_byte(tmp_pat
     assert all(halves)  # each process has a figure to draw
     for path in whole:
         assert (tmp_path / "halves" / path.name).read_bytes() == path.read_bytes()
+
+
+def test_the_shares_of_the_tuning_figures_are_the_whole_figures_to_the_byte(tmp_path,
+                                                                             short_run):
+    from bluerov_cli.config import load_case, load_gains
+    from bluerov_cli.metrics import loop_margins
+    from bluerov_cli.tuning import case_plants
+
+    case = load_case(ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml")
+    plants = case_plants(case)
+    gains = load_gains(ROOT / "configs" / "gains" / "balanced.toml")
+    margins = {a: loop_margins(gains[a].transfer_function() * plants[a]) for a in plants}
+    arguments = {"plants": plants, "gains": gains, "margins": margins, "trajectory": short_run,
+                 "title": "t"}
+    whole = plots.write_tuning_plots(tmp_path / "whole", **arguments)
+    halves = [plots.write_tuning_plots(tmp_path / "halves", **arguments, share=(k, 2))
+              for k in range(2)]
+    assert [path.stem for path in whole] == ["bode", "steps", "linear-vs-nonlinear"]
+    assert [[path.stem for path in half] for half in halves] == [
+        ["bode"], ["steps", "linear-vs-nonlinear"]]
+    for path in whole:
+        assert (tmp_path / "halves" / path.name).read_bytes() == path.read_bytes()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
+def test_the_tuning_figures_in_halves_are_drawn_in_two_processes(tmp_path, monkeypatch):
+    from bluerov_cli import console
+
+    def draw(folder, function, arguments):
+        path = Path(folder) / f"{arguments['share'][0]}.pid"
+        path.write_text(str(os.getpid()))
+        return [path]
+
+    done = console.figures_in_halves(draw, tmp_path, "write_tuning_plots", {})
+    (here,), (fork,) = done.result()
+    assert int(here.read_text()) == os.getpid() != int(fork.read_text())

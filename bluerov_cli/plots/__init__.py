@@ -35,12 +35,12 @@ from bluerov_cli.plots.parts import (  # noqa: E402
     mark_legend,
     mark_step,
     new_axes,
-    shares,
     text_colour,
     time_grid,
     time_pair,
     transient_length,
     write_all,
+    write_share,
 )
 from bluerov_cli.plots.parts import FIGURE_FORMATS as FIGURE_FORMATS  # noqa: E402 (re-exported)
 from bluerov_cli.plots.parts import save as save  # noqa: E402 (re-exported: the report's figures)
@@ -235,10 +235,7 @@ def write_run_plots(folder, result, *, title, figure_format="png", share=(0, 1))
     if thrusters is not None:
         draw["thrusters"] = lambda: plot_thrusters(result, title=f"{title}: thrusters")
         costs["thrusters"] = THRUSTER_ROW_COST_S * len(thrusters.thrusters)
-    stems = list(draw)
-    chosen = [stems[k] for k in shares([costs[stem] for stem in stems], share[1])[share[0]]]
-    # One figure at a time: each is drawn once the one before is saved and closed.
-    return write_all(folder, ((stem, draw[stem]()) for stem in chosen), figure_format)
+    return write_share(folder, draw, costs, share, figure_format)
 
 
 AXIS_TITLES = {"surge": "surge (x)", "sway": "sway (y)", "yaw": "yaw (heading)"}
@@ -393,20 +390,29 @@ def plot_linear_vs_nonlinear(closed_loops: dict, result, *, axes=None, title=Non
     return finish_time_grid(fig, grid, title, transient_s, legend=False)
 
 
+TUNING_FIGURE_COSTS_S = {"bode": 0.65, "steps": 0.21, "linear-vs-nonlinear": 0.38}
+"""About what drawing and saving each figure of ``bluerov tune`` takes on the base case (PNG, a
+quiet machine) [s], for sharing them between processes."""
+
+
 def write_tuning_plots(folder, plants: dict, gains, margins: dict, trajectory, *, title,
-                       figure_format="png") -> list:
+                       figure_format="png", share=(0, 1)) -> list:
     """The figures of ``bluerov tune``: Bode plot with margins, linear step responses and, with a
-    nonlinear run, linear against nonlinear response; returns the paths written."""
+    nonlinear run, linear against nonlinear response; returns the paths written.
+
+    ``share`` ``(k, n)`` draws only the ``k``-th of ``n`` shares of about equal cost
+    (:func:`~bluerov_cli.plots.parts.write_share`).
+    """
     loops = {axis: gains[axis].transfer_function() * plants[axis] for axis in plants}
     closed = {axis: setpoint_response(gains[axis], plants[axis]) for axis in plants}
-    figures = {"bode": plot_loop_bode(loops, margins=margins, title=f"{title}: open loop"),
-               "steps": plot_linear_steps(
-                   closed, title=f"{title}: linear step responses",
-                   t_final={axis: margins[axis].get("t_final_s") for axis in closed})}
+    draw = {"bode": lambda: plot_loop_bode(loops, margins=margins, title=f"{title}: open loop"),
+            "steps": lambda: plot_linear_steps(
+                closed, title=f"{title}: linear step responses",
+                t_final={axis: margins[axis].get("t_final_s") for axis in closed})}
     if trajectory is not None:
-        figures["linear-vs-nonlinear"] = plot_linear_vs_nonlinear(
+        draw["linear-vs-nonlinear"] = lambda: plot_linear_vs_nonlinear(
             closed, trajectory, title=f"{title}: linear vs nonlinear")
-    return write_all(folder, figures.items(), figure_format)
+    return write_share(folder, draw, TUNING_FIGURE_COSTS_S, share, figure_format)
 
 
 # --- sweeps ---------------------------------------------------------------------------------

@@ -275,6 +275,16 @@ def shares(costs, n: int) -> list[list[int]]:
     return [sorted(indices) for indices in split]
 
 
+def write_share(folder, draw: dict, costs: dict, share, figure_format: str) -> list:
+    """Save the ``share`` ``(k, n)`` of the figures ``draw`` (stem: a function that makes the
+    figure), split by their ``costs`` (stem: seconds, :func:`shares`), so that ``n`` processes
+    draw them at once; returns the paths written."""
+    stems = list(draw)
+    chosen = [stems[k] for k in shares([costs[stem] for stem in stems], share[1])[share[0]]]
+    # One figure at a time: each is drawn once the one before is saved and closed.
+    return write_all(folder, ((stem, draw[stem]()) for stem in chosen), figure_format)
+
+
 CONSTANT_SHARE = 1e-4
 """A map whose values all lie within this share of their size of each other (beyond the four
 digits read off a map) is drawn in one colour and called constant: a colour bar over it would

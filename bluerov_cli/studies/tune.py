@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from bluerov_cli import config, results, selection, tables, tuning
-from bluerov_cli.drawing import draw_figures
+from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.metrics import loop_margins
 from bluerov_cli.pid import GainSet
@@ -459,10 +459,14 @@ class TuneResult:
         """Whether the gains meet every bound on the nonlinear model (True if unchecked)."""
         return self.misses is None
 
-    def save(self, folder, *, figure_format="png") -> None:
+    def save(self, folder, *, submit=None, figure_format="png") -> None:
         """Write evaluation.csv, coupling.csv, evaluation-still-water.csv, grid.csv,
         nonlinear.csv and misses.csv (when there), gains.toml, plots/ (with the figures'
-        inputs; ``figure_format`` png, svg or pdf) and manifest.toml."""
+        inputs; ``figure_format`` png, svg or pdf) and manifest.toml.
+
+        ``submit(function, *args)`` returning a future draws the figures elsewhere (e.g. in
+        two processes, :func:`bluerov_cli.console.figures_in_halves`); by default here.
+        """
         folder = Path(folder)
         tables.atomic_write_csv(folder / "evaluation.csv", self.evaluation)
         tables.atomic_write_csv(folder / "coupling.csv", self.coupling)
@@ -473,8 +477,8 @@ class TuneResult:
                 tables.atomic_write_csv(folder / f"{name}.csv", frame)
         results.atomic_write_text(folder / "gains.toml", config.dump_toml(self.gains))
         if self.figures is not None:
-            draw_figures(folder / "plots", "write_tuning_plots",
-                         {**self.figures, "figure_format": figure_format})
+            (submit or call_now)(draw_figures, folder / "plots", "write_tuning_plots",
+                                 {**self.figures, "figure_format": figure_format}).result()
         results.write_manifest(folder, self.manifest)
 
     def write_gains(self, path) -> None:
