@@ -30,9 +30,9 @@ from bluerov_cli.console import (
     bold,
     console,
     done_line,
+    draw_in_halves,
     error_line,
     fail,
-    figures_in_halves,
     fmt,
     handled_errors,
     note,
@@ -428,7 +428,7 @@ def tune(
         folder = _destination(out_dir or study.default_folder(
             objective_given=objective is not None), force=force, also=gains_out)
         result = study.run(bars(quiet), note=None if quiet else note)
-        _save(result, folder, figure_format, submit=figures_in_halves)
+        _save(result, folder, figure_format, submit=draw_in_halves)
         if gains_out is not None and not result.withheld:
             result.write_gains(gains_out)
     print_tuning(result, folder, gains_out, quiet=quiet, started=start)
@@ -470,7 +470,7 @@ def sensitivity(
             time_domain=time_domain, duration=duration, linearisation=linearisation)
         folder = _destination(out_dir or study.default_folder(duration=duration), force=force)
         result = study.run(bars(quiet))
-        _save(result, folder, figure_format)
+        _save(result, folder, figure_format, submit=draw_in_halves)
     for part in [] if quiet else result.parts():
         print_table6(part, study.n_points, title=f"Table 6 on {part.title}: ours | paper (surge)")
     if not quiet:
@@ -512,7 +512,7 @@ def sweep(
                            resume=resume, limits=not no_limits)
         with resumable(study.work, _command_line(ctx, out_dir=folder, resume=True)):
             result = study.run(bars(quiet), note=None if quiet else note)
-            _save(result, folder, figure_format, table_format=table_format)
+            _save(result, folder, figure_format, submit=draw_in_halves, table_format=table_format)
         study.discard_work()
     if not quiet:
         sweep_done_line(result, folder, start)

@@ -315,7 +315,7 @@ def _import_plots():
     gc.freeze()
 
 
-def figures_in_halves(draw_figures, folder, function, arguments) -> Future:
+def draw_in_halves(draw_figures, folder, function, arguments) -> Future:
     """A ``submit`` that draws the figures in this process and a fork of it, half each
     (:func:`_draw_halves`), for a command that has matplotlib loaded by the time it saves; in
     this process alone without ``fork``. Returns the finished future."""

@@ -399,7 +399,7 @@ def test_the_shares_of_the_tuning_figures_are_the_whole_figures_to_the_byte(tmp_
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
-def test_the_tuning_figures_in_halves_are_drawn_in_two_processes(tmp_path, monkeypatch):
+def test_the_tuning_draw_in_halves_are_drawn_in_two_processes(tmp_path, monkeypatch):
     from bluerov_cli import console
 
     def draw(folder, function, arguments):
@@ -407,6 +407,22 @@ def test_the_tuning_figures_in_halves_are_drawn_in_two_processes(tmp_path, monke
         path.write_text(str(os.getpid()))
         return [path]
 
-    done = console.figures_in_halves(draw, tmp_path, "write_tuning_plots", {})
+    done = console.draw_in_halves(draw, tmp_path, "write_tuning_plots", {})
     (here,), (fork,) = done.result()
     assert int(here.read_text()) == os.getpid() != int(fork.read_text())
+
+
+def test_the_shares_of_the_sensitivity_figures_are_the_whole_figures_to_the_byte(tmp_path):
+    from bluerov_cli.studies.sensitivity import SensitivityStudy
+
+    result = SensitivityStudy.from_options(bandwidth="0.5:1.5:2", phase_margin="45:65:2").run()
+    arguments = {"frame": result.frame, "matrices": result.matrices, "paper": result.paper,
+                 "title": "t"}
+    whole = plots.write_sensitivity_plots(tmp_path / "whole", **arguments)
+    halves = [plots.write_sensitivity_plots(tmp_path / "halves", **arguments, share=(k, 2))
+              for k in range(2)]
+    assert len(whole) == 6 and all(halves)
+    assert sorted(path.name for half in halves for path in half) == \
+        sorted(path.name for path in whole)
+    for path in whole:
+        assert (tmp_path / "halves" / path.name).read_bytes() == path.read_bytes()

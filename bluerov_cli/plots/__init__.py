@@ -7,6 +7,7 @@ screen.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import matplotlib
 
@@ -22,6 +23,8 @@ from bluerov_cli.layout import TAU_F_SIGNALS  # noqa: E402
 from bluerov_cli.metrics import setpoint_response  # noqa: E402
 from bluerov_cli.plots.parts import (  # noqa: E402
     CONSTANT_COLOURS,
+    FIGURE_COSTS_S,
+    THRUSTER_ROW_COST_S,
     TRANSIENT_S,
     category_ticks,
     cell_text,
@@ -209,33 +212,24 @@ def plot_thrusters(result, *, axes=None, title=None, transient_s=TRANSIENT_S):
     return finish_time_grid(fig, grid, title, transient_s)
 
 
-RUN_FIGURE_COSTS_S = {"positions": 0.31, "track": 0.12, "thrust": 0.27}
-"""About what drawing and saving each figure of ``bluerov run`` takes on the base case (PNG, a
-quiet machine) [s], for sharing them between processes; the thrusters' figure takes
-:data:`THRUSTER_ROW_COST_S` a row."""
-
-THRUSTER_ROW_COST_S = 0.05
-"""About what a row of the thrusters' figure takes to draw and save [s]."""
-
-
 def write_run_plots(folder, result, *, title, figure_format="png", share=(0, 1)) -> list:
     """The figures of ``bluerov run`` into ``folder``: positions, track and thrust, and for a
     vehicle with thrusters each thruster's thrust against its limits.
 
     ``share`` ``(k, n)`` draws only the ``k``-th of ``n`` shares of about equal cost
-    (:func:`~bluerov_cli.plots.parts.shares`), for drawing them in ``n`` processes at once.
-    Returns the paths written.
+    (:func:`~bluerov_cli.plots.parts.write_share`), for drawing them in ``n`` processes at
+    once. Returns the paths written.
     """
     draw = {
         "positions": lambda: plot_positions(result, title=f"{title}: position and heading"),
         "track": lambda: plot_track(result, title=f"{title}: track"),
         "thrust": lambda: plot_thrust(result, title=f"{title}: thrust, command and applied")}
-    costs = dict(RUN_FIGURE_COSTS_S)
+    costs = dict(FIGURE_COSTS_S)
     thrusters = result.scenarios[0].vehicle.thrusters
     if thrusters is not None:
         draw["thrusters"] = lambda: plot_thrusters(result, title=f"{title}: thrusters")
         costs["thrusters"] = THRUSTER_ROW_COST_S * len(thrusters.thrusters)
-    return write_share(folder, draw, costs, share, figure_format)
+    return write_share(folder, draw, share, figure_format, costs)
 
 
 AXIS_TITLES = {"surge": "surge (x)", "sway": "sway (y)", "yaw": "yaw (heading)"}
@@ -390,11 +384,6 @@ def plot_linear_vs_nonlinear(closed_loops: dict, result, *, axes=None, title=Non
     return finish_time_grid(fig, grid, title, transient_s, legend=False)
 
 
-TUNING_FIGURE_COSTS_S = {"bode": 0.65, "steps": 0.21, "linear-vs-nonlinear": 0.38}
-"""About what drawing and saving each figure of ``bluerov tune`` takes on the base case (PNG, a
-quiet machine) [s], for sharing them between processes."""
-
-
 def write_tuning_plots(folder, plants: dict, gains, margins: dict, trajectory, *, title,
                        figure_format="png", share=(0, 1)) -> list:
     """The figures of ``bluerov tune``: Bode plot with margins, linear step responses and, with a
@@ -412,7 +401,7 @@ def write_tuning_plots(folder, plants: dict, gains, margins: dict, trajectory, *
     if trajectory is not None:
         draw["linear-vs-nonlinear"] = lambda: plot_linear_vs_nonlinear(
             closed, trajectory, title=f"{title}: linear vs nonlinear")
-    return write_share(folder, draw, TUNING_FIGURE_COSTS_S, share, figure_format)
+    return write_share(folder, draw, share, figure_format)
 
 
 # --- sweeps ---------------------------------------------------------------------------------
@@ -695,35 +684,43 @@ def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=Non
     return fig
 
 
-def write_sweep_plots(folder, results_folder, metrics, *, figure_format="png") -> list:
-    """Every figure a sweep's results support; returns the paths written."""
-    return write_all(folder, _sweep_figures(results_folder, metrics), figure_format)
+def write_sweep_plots(folder, results_folder, metrics, *, figure_format="png",
+                      share=(0, 1)) -> list:
+    """Every figure a sweep's results support; returns the paths written. ``share`` ``(k, n)``
+    draws the ``k``-th of ``n`` shares (:func:`~bluerov_cli.plots.parts.write_share`)."""
+    draw = _sweep_figures(results_folder, metrics)
+    return write_share(folder, draw, share, figure_format)
 
 
-def _sweep_figures(results_folder, metrics):
-    """``(stem, figure)`` of every figure of a sweep, each drawn when asked for."""
+def _sweep_figures(results_folder, metrics) -> dict:
+    """``{stem: function drawing the figure}`` of every figure of a sweep."""
     objectives = list(dict.fromkeys(metrics["objective"]))
     grid_sweep = metrics.groupby(["current_speed_mps", "current_heading_deg"]).ngroups > 4
+    draw = {}
     for objective in objectives:
         if grid_sweep:
-            yield f"envelope-{objective}", plot_envelope(metrics, objective=objective)
+            draw[f"envelope-{objective}"] = partial(plot_envelope, metrics, objective=objective)
         else:
-            yield f"step-metrics-{objective}", plot_case_step_metrics(metrics, objective)
+            draw[f"step-metrics-{objective}"] = partial(plot_case_step_metrics, metrics,
+                                                        objective)
     from bluerov_cli import tables  # lazy: pandas, which the figures of a run do not need
 
     series_path = tables.table_path(results_folder, "timeseries")
     if series_path is None or grid_sweep:
-        return
+        return draw
     series = tables.read_table(series_path)
     for variable in SERIES:
-        yield f"cases-{variable.split('_')[0]}", plot_case_series(
-            series, variable, objectives, title=f"{SERIES[variable]} of every case")
+        draw[f"cases-{variable.split('_')[0]}"] = partial(
+            plot_case_series, series, variable, objectives,
+            title=f"{SERIES[variable]} of every case")
     if tuned_pairs(list(dict.fromkeys(series["case"]))):
         for objective in objectives:
-            yield f"fixed-vs-tuned-{objective}", plot_fixed_vs_tuned(series, objective)
+            draw[f"fixed-vs-tuned-{objective}"] = partial(plot_fixed_vs_tuned, series, objective)
     if series["sample"].nunique() > 1:
         for (case, objective), _ in series.groupby(["case", "objective"], sort=False):
-            yield f"monte-carlo-{case}-{objective}", plot_monte_carlo(series, case, objective)
+            draw[f"monte-carlo-{case}-{objective}"] = partial(plot_monte_carlo, series, case,
+                                                              objective)
+    return draw
 
 
 def plot_compare(series, labels, *, setpoint, transient_s=TRANSIENT_S, axes=None, title=None):
@@ -1109,27 +1106,25 @@ def plot_determination(matrix, paper=None, *, axes=None, title=None):
 
 
 def write_sensitivity_plots(folder, frame, matrices: dict, *, paper=None, title="",
-                            figure_format="png") -> list:
+                            figure_format="png", share=(0, 1)) -> list:
     """The figures of ``bluerov sensitivity`` into ``folder``; returns the paths written.
 
     Per axis: ``sensitivity-<axis>-<metric>`` (metric rise_time, settling_time, overshoot,
-    gain_margin), ``heatmap-<axis>`` and ``determination-<axis>``, each ``.FORMAT``.
+    gain_margin), ``heatmap-<axis>`` and ``determination-<axis>``, each ``.FORMAT``; ``share``
+    ``(k, n)`` the ``k``-th of ``n`` shares (:func:`~bluerov_cli.plots.parts.write_share`).
     """
-    return write_all(folder, _sensitivity_figures(frame, matrices, paper, title), figure_format)
-
-
-def _sensitivity_figures(frame, matrices, paper, title):
-    """``(stem, figure)`` of every figure of a sensitivity study, each drawn when asked for."""
+    draw = {}
     for axis, rows in frame.groupby("axis", sort=False):
         where = f"{title}, {axis}" if title else axis
         for metric, (_, label, _) in SENSITIVITY_METRICS.items():
-            yield f"sensitivity-{axis}-{metric}", plot_sensitivity(
-                rows, metric, title=f"{where}: {label.split(' [')[0]}")
-        yield f"heatmap-{axis}", plot_sensitivity_heatmaps(
-            rows, title=f"{where}: metrics over the design grid")
-        yield f"determination-{axis}", plot_determination(
-            matrices[axis], paper, title=f"{where}: determination matrix, R² of quadratic fits "
-                                         f"(row predicts column); the paper's is for surge")
+            draw[f"sensitivity-{axis}-{metric}"] = partial(
+                plot_sensitivity, rows, metric, title=f"{where}: {label.split(' [')[0]}")
+        draw[f"heatmap-{axis}"] = partial(plot_sensitivity_heatmaps, rows,
+                                          title=f"{where}: metrics over the design grid")
+        draw[f"determination-{axis}"] = partial(
+            plot_determination, matrices[axis], paper, title=f"{where}: determination matrix, "
+            "R² of quadratic fits (row predicts column); the paper's is for surge")
+    return write_share(folder, draw, share, figure_format)
 
 
 def plot_capability(polar, *, ax=None, title=None):

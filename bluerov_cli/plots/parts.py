@@ -275,12 +275,28 @@ def shares(costs, n: int) -> list[list[int]]:
     return [sorted(indices) for indices in split]
 
 
-def write_share(folder, draw: dict, costs: dict, share, figure_format: str) -> list:
+FIGURE_COSTS_S = {
+    "positions": 0.31, "track": 0.12, "thrust": 0.27,  # bluerov run
+    "bode": 0.65, "steps": 0.21, "linear": 0.38,  # bluerov tune
+    "envelope": 1.0, "step": 0.37, "cases": 0.52, "fixed": 0.91, "monte": 0.5,  # bluerov sweep
+    "sensitivity": 0.36, "heatmap": 2.13, "determination": 0.63,  # bluerov sensitivity
+}
+"""About what drawing and saving each kind of figure takes [s] (PNG, a quiet machine; the base
+case, the paper's sweep and grid), by the first word of its stem (the ``heatmap`` of
+``heatmap-surge``), for sharing a command's figures between processes (:func:`write_share`);
+the thrusters' figure of a run takes :data:`THRUSTER_ROW_COST_S` a row."""
+
+THRUSTER_ROW_COST_S = 0.05
+"""About what a row of the thrusters' figure takes to draw and save [s]."""
+
+
+def write_share(folder, draw: dict, share, figure_format: str, costs=FIGURE_COSTS_S) -> list:
     """Save the ``share`` ``(k, n)`` of the figures ``draw`` (stem: a function that makes the
-    figure), split by their ``costs`` (stem: seconds, :func:`shares`), so that ``n`` processes
-    draw them at once; returns the paths written."""
+    figure), split by their ``costs`` (:data:`FIGURE_COSTS_S`; :func:`shares`), so that ``n``
+    processes draw them at once; returns the paths written."""
     stems = list(draw)
-    chosen = [stems[k] for k in shares([costs[stem] for stem in stems], share[1])[share[0]]]
+    chosen = [stems[k] for k in shares([costs[stem.split("-")[0]] for stem in stems],
+                                       share[1])[share[0]]]
     # One figure at a time: each is drawn once the one before is saved and closed.
     return write_all(folder, ((stem, draw[stem]()) for stem in chosen), figure_format)
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from bluerov_cli import AXES, analysis, config, results, tables, tuning
-from bluerov_cli.drawing import draw_figures
+from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.errors import ConfigError, InfeasibleDesign
 from bluerov_cli.linearize import LINEARISATIONS
 from bluerov_cli.shipped import DEFAULT_CASE
@@ -280,13 +280,17 @@ class SensitivityResult:
         return {name: int(self.frame.loc[self.frame["axis"] == name, "designed"].sum())
                 for name in self.axes}
 
-    def save(self, folder, *, figure_format="png") -> None:
+    def save(self, folder, *, submit=None, figure_format="png") -> None:
         """Write sensitivity.csv, determination-AXIS.csv, determination-comparison-AXIS.csv,
-        table6-AXIS.csv, plots/ (``figure_format`` png, svg or pdf) and manifest.toml."""
-        self.save_tables(folder, figure_format=figure_format)
+        table6-AXIS.csv, plots/ (``figure_format`` png, svg or pdf) and manifest.toml.
+
+        ``submit(function, *args)`` returning a future draws the figures elsewhere (e.g. in
+        two processes, :func:`bluerov_cli.console.draw_in_halves`); by default here.
+        """
+        self.save_tables(folder, submit=submit, figure_format=figure_format)
         results.write_manifest(Path(folder), self.manifest)
 
-    def save_tables(self, folder, suffix: str = "", plots: str = "plots", *,
+    def save_tables(self, folder, suffix: str = "", plots: str = "plots", *, submit=None,
                     figure_format="png") -> None:
         """The files of :meth:`save` but the manifest, their names ending in ``suffix``
         (``sensitivity-operating-point.csv`` ...), the figures in ``folder/plots``."""
@@ -298,9 +302,10 @@ class SensitivityResult:
             tables.atomic_write_csv(folder / f"determination-comparison-{name}{suffix}.csv",
                                      self.comparisons[name])
             tables.atomic_write_csv(folder / f"table6-{name}{suffix}.csv", self.tables[name])
-        draw_figures(folder / plots, "write_sensitivity_plots",
-                     {"frame": self.frame, "matrices": self.matrices, "paper": self.paper,
-                      "title": self.title, "figure_format": figure_format})
+        (submit or call_now)(draw_figures, folder / plots, "write_sensitivity_plots",
+                             {"frame": self.frame, "matrices": self.matrices,
+                              "paper": self.paper, "title": self.title,
+                              "figure_format": figure_format}).result()
 
     @classmethod
     def load(cls, folder, reading: str | None = None) -> SensitivityResult:
@@ -343,12 +348,13 @@ class SensitivityReadings:
         """The result of each reading."""
         return list(self.results.values())
 
-    def save(self, folder, *, figure_format="png") -> None:
+    def save(self, folder, *, submit=None, figure_format="png") -> None:
         """Each reading's files named ``...-READING.csv`` (:func:`reading_suffix`), its figures
-        in ``plots/READING/``, and one manifest.toml."""
+        in ``plots/READING/`` (``submit``: :meth:`SensitivityResult.save`), and one
+        manifest.toml."""
         for reading, result in self.results.items():
             suffix = reading_suffix(reading)
-            result.save_tables(folder, suffix, plots=f"plots/{suffix[1:]}",
+            result.save_tables(folder, suffix, plots=f"plots/{suffix[1:]}", submit=submit,
                                figure_format=figure_format)
         results.write_manifest(Path(folder), self.manifest)
 

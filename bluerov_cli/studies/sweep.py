@@ -14,7 +14,7 @@ import pandas as pd
 
 from bluerov_cli import config, results, tables, tuning
 from bluerov_cli import sweep as chunks
-from bluerov_cli.drawing import draw_figures
+from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.environment import STREAM_KEY_VERSION
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.studies import SCHEDULER_TIMEOUT_S
@@ -260,14 +260,15 @@ class SweepResult:
         """Whether any scenario diverged."""
         return bool((self.metrics["status"] != "ok").any())
 
-    def save(self, folder, *, table_format=None, figure_format="png") -> None:
+    def save(self, folder, *, submit=None, table_format=None, figure_format="png") -> None:
         """Write metrics.csv, timeseries.csv (when kept), summary.csv, gains.csv, plots/ and
         manifest.toml.
 
         ``table_format`` ``csv`` or ``parquet`` for metrics and time series; by default metrics
         are CSV and the time series CSV up to :data:`bluerov_cli.tables.PARQUET_ROWS` rows. The
         CSV files are the chunks' text as written; the figures ``figure_format`` files (png, svg
-        or pdf).
+        or pdf), drawn by ``submit(function, *args)`` returning a future (e.g. in two processes,
+        :func:`bluerov_cli.console.draw_in_halves`), by default here.
         """
         folder = Path(folder)
         if (table_format or "csv") == "csv":
@@ -282,9 +283,9 @@ class SweepResult:
                 tables.write_table(folder, "timeseries", self.to_frame(), "parquet")
         tables.atomic_write_csv(folder / "summary.csv", self.summary)
         tables.atomic_write_csv(folder / "gains.csv", self.gains)
-        draw_figures(folder / "plots", "write_sweep_plots",
-                     {"results_folder": folder, "metrics": self.metrics,
-                      "figure_format": figure_format})
+        (submit or call_now)(draw_figures, folder / "plots", "write_sweep_plots",
+                             {"results_folder": folder, "metrics": self.metrics,
+                              "figure_format": figure_format}).result()
         results.write_manifest(folder, self.manifest)
 
     def to_frame(self, table: str = "timeseries") -> pd.DataFrame | None:

@@ -465,7 +465,7 @@ class TuneResult:
         inputs; ``figure_format`` png, svg or pdf) and manifest.toml.
 
         ``submit(function, *args)`` returning a future draws the figures elsewhere (e.g. in
-        two processes, :func:`bluerov_cli.console.figures_in_halves`); by default here.
+        two processes, :func:`bluerov_cli.console.draw_in_halves`); by default here.
         """
         folder = Path(folder)
         tables.atomic_write_csv(folder / "evaluation.csv", self.evaluation)
