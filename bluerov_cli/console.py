@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from datetime import timedelta
 from functools import partial
 from pathlib import Path
-from signal import SIGTERM
+from signal import SIGKILL, SIGTERM
 
 import typer
 from rich.console import Console
@@ -331,47 +331,62 @@ def draw_in_halves(draw_figures, folder, function, arguments) -> Future:
 
 
 def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
-    """In the figures' process: ``draw_figures(folder, function, arguments)`` with the
-    figures shared between this process and a fork of it (``arguments["share"]`` ``(k, 2)``),
-    both of which have matplotlib loaded; what each returned (this process's share first).
+    """``draw_figures(folder, function, arguments)`` with the figures shared between this
+    process and a fork of it (``arguments["share"]`` ``(k, 2)``), both with matplotlib loaded
+    (the figures' process of :func:`plot_worker`, or a command's own: :func:`draw_in_halves`);
+    what each returned (this process's share first).
 
-    The fork dies with this process; its error, if any, is raised here once this process's
-    share is drawn.
+    The fork draws its share and ends, whatever happens (``os._exit``: it never returns into
+    the command); its error, if any, is raised here once this process's share is drawn. If
+    this process's share fails or is interrupted, the fork is killed.
     """
-    from bluerov_cli.processes import die_with_parent  # lazy: loaded by plot_worker by now
+    from bluerov_cli.processes import die_with_parent  # lazy: multiprocessing's, for start-up
 
     parent = os.getpid()
     reader, writer = os.pipe()
     child = os.fork()
     if child == 0:  # the second share, then out without the parent's exit handlers
-        os.close(reader)
         status = 1
         try:
+            os.close(reader)
             die_with_parent(parent)
-            paths = draw_figures(folder, function, {**arguments, "share": (1, 2)})
-            outcome = pickle.dumps((None, paths))
+            outcome = _pickled_outcome(
+                lambda: draw_figures(folder, function, {**arguments, "share": (1, 2)}))
+            with os.fdopen(writer, "wb") as pipe:
+                pipe.write(outcome)
             status = 0
-        except BaseException as exc:  # noqa: BLE001 (any error is handed to the parent)
-            try:
-                outcome = pickle.dumps((exc, None))
-            except Exception:  # noqa: BLE001 (an error that does not pickle: its text)
-                outcome = pickle.dumps((SimulationError(f"drawing the figures: {exc}"), None))
-        with os.fdopen(writer, "wb") as pipe:
-            pipe.write(outcome)
-        os._exit(status)
+        finally:
+            os._exit(status)
     os.close(writer)
-    try:
-        paths = draw_figures(folder, function, {**arguments, "share": (0, 2)})
-    finally:
-        with os.fdopen(reader, "rb") as pipe:
+    with os.fdopen(reader, "rb") as pipe:
+        try:
+            paths = draw_figures(folder, function, {**arguments, "share": (0, 2)})
             outcome = pipe.read()
-        os.waitpid(child, 0)
+        except BaseException:
+            os.kill(child, SIGKILL)
+            raise
+        finally:
+            os.waitpid(child, 0)
     if not outcome:
         raise SimulationError("the process drawing half of the figures stopped")
     error, child_paths = pickle.loads(outcome)
     if error is not None:
         raise error
     return paths, child_paths
+
+
+def _pickled_outcome(draw) -> bytes:
+    """``(None, draw())``, or ``(error, None)`` of what it raised, pickled; an error that does
+    not come back from its pickle as its text (a :class:`SimulationError`)."""
+    try:
+        return pickle.dumps((None, draw()))
+    except BaseException as exc:  # noqa: BLE001 (any error is handed to the parent)
+        try:
+            data = pickle.dumps((exc, None))
+            pickle.loads(data)
+            return data
+        except Exception:  # noqa: BLE001 (an error that does not pickle, or not back)
+            return pickle.dumps((SimulationError(f"drawing the figures: {exc}"), None))
 
 
 def done_line(what: str, started: float) -> None:

@@ -26,6 +26,9 @@ class ConfigError(BluerovError, ValueError):
         where = ": ".join(part for part in (self.path, key) if part)
         super().__init__(f"{where}: {message}" if where else message)
 
+    def __reduce__(self):  # pickled with its three arguments (from a worker process)
+        return type(self), (self.path, self.key, self.message)
+
 
 class SimulationError(BluerovError, RuntimeError):
     """A simulation cannot be run or failed (exit code 1)."""

@@ -188,6 +188,12 @@ def read_optional_csv(path: Path) -> pd.DataFrame | None:
     return read_csv(path) if path.is_file() else None
 
 
+def current_grid(metrics: pd.DataFrame) -> bool:
+    """Whether a sweep's ``metrics`` span more than four mean currents (speed and heading): a
+    grid whose figures are envelopes, not each case's time series."""
+    return metrics.groupby(["current_speed_mps", "current_heading_deg"]).ngroups > 4
+
+
 def timeseries_dataset(frame: pd.DataFrame):
     """A time-series table as an ``xarray.Dataset`` on dimensions ``(scenario, time_s)``.
 

@@ -2,6 +2,7 @@
 
 import os
 import shutil
+import time
 from pathlib import Path
 
 import pytest
@@ -331,6 +332,44 @@ def test_an_error_in_either_half_of_the_figures_is_raised(tmp_path, fail):
     with pytest.raises(ValueError, match=f"share {fail[0]} of 2 failed"):
         console._draw_halves(_draw_share, tmp_path, "figures", {"fail": fail})
     assert not any(path.name.endswith(f"{fail[0]}-of-2") for path in tmp_path.iterdir())
+
+
+def _fail_once_the_fork_draws(folder, function, arguments):
+    """A stand-in for ``draw_figures``: the fork's share notes its process and waits; this
+    process's share fails once it is noted."""
+    noted = Path(folder) / "fork.pid"
+    if arguments["share"][0] == 1:
+        noted.write_text(str(os.getpid()))
+        time.sleep(20)
+        (Path(folder) / "fork.done").touch()
+        return []
+    while not noted.is_file() or not noted.read_text():
+        time.sleep(0.01)
+    raise ValueError("this share failed")
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
+def test_a_failed_share_here_ends_the_fork_at_once(tmp_path):
+    with pytest.raises(ValueError, match="this share failed"):
+        console._draw_halves(_fail_once_the_fork_draws, tmp_path, "figures", {})
+    fork = int((tmp_path / "fork.pid").read_text())
+    with pytest.raises(ProcessLookupError):  # killed and reaped, not left sleeping
+        os.kill(fork, 0)
+    assert not (tmp_path / "fork.done").exists()  # not waited for
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
+def test_an_error_of_the_fork_that_needs_its_arguments_comes_back_whole(tmp_path):
+    from bluerov_cli.errors import ConfigError
+
+    def draw(folder, function, arguments):
+        if arguments["share"][0] == 1:
+            raise ConfigError("figures.toml", "a.b", "bad")
+        return []
+
+    with pytest.raises(ConfigError, match="figures.toml: a.b: bad") as raised:
+        console._draw_halves(draw, tmp_path, "figures", {})
+    assert (raised.value.path, raised.value.key) == ("figures.toml", "a.b")
 
 
 def test_the_entry_point_leaves_its_objects_to_the_system_at_exit(monkeypatch):

@@ -445,3 +445,24 @@ def test_the_readme_sweep_listing_is_the_shipped_envelope_file():
     count = (len(grid["speed_mps"]) * len(grid["heading_deg"]) * len(grid["cv"])
              * len(shipped["objectives"]) * shipped["samples"])
     assert f"= {count:,} scenarios" in readme[start:start + 3000]
+
+
+def test_the_shares_of_a_sweeps_figures_are_the_whole_figures_to_the_byte(configs, tmp_path):
+    from bluerov_cli import plots
+    from bluerov_cli.studies.sweep import SweepResult
+
+    result = invoke("sweep", small_sweep(configs, duration=4.0), "--out", tmp_path / "s",
+                    "--quiet")
+    assert result.exit_code == 0, result.output
+    saved = SweepResult.load(tmp_path / "s")
+    arguments = {"metrics": saved.metrics, "series": saved.to_frame()}
+    whole = plots.write_sweep_plots(tmp_path / "whole", **arguments)
+    halves = [plots.write_sweep_plots(tmp_path / "halves", **arguments, share=(k, 2))
+              for k in range(2)]
+    assert {path.stem.split("-")[0] for path in whole} == {"step", "cases"}
+    assert all(halves)
+    assert sorted(path.name for half in halves for path in half) == \
+        sorted(path.name for path in whole)
+    for path in whole:
+        assert (tmp_path / "halves" / path.name).read_bytes() == path.read_bytes()
+        assert (tmp_path / "s" / "plots" / path.name).read_bytes() == path.read_bytes()

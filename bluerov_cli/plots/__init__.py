@@ -684,18 +684,20 @@ def plot_envelope(metrics, metric: str = "rms_error_last_100s", *, objective=Non
     return fig
 
 
-def write_sweep_plots(folder, results_folder, metrics, *, figure_format="png",
+def write_sweep_plots(folder, metrics, series=None, *, figure_format="png",
                       share=(0, 1)) -> list:
-    """Every figure a sweep's results support; returns the paths written. ``share`` ``(k, n)``
-    draws the ``k``-th of ``n`` shares (:func:`~bluerov_cli.plots.parts.write_share`)."""
-    draw = _sweep_figures(results_folder, metrics)
-    return write_share(folder, draw, share, figure_format)
+    """Every figure a sweep's ``metrics`` and time ``series`` (None: not kept) support;
+    returns the paths written. ``share`` ``(k, n)`` draws the ``k``-th of ``n`` shares
+    (:func:`~bluerov_cli.plots.parts.write_share`)."""
+    return write_share(folder, _sweep_figures(metrics, series), share, figure_format)
 
 
-def _sweep_figures(results_folder, metrics) -> dict:
+def _sweep_figures(metrics, series) -> dict:
     """``{stem: function drawing the figure}`` of every figure of a sweep."""
+    from bluerov_cli.tables import current_grid  # lazy: pandas, not for the figures of a run
+
     objectives = list(dict.fromkeys(metrics["objective"]))
-    grid_sweep = metrics.groupby(["current_speed_mps", "current_heading_deg"]).ngroups > 4
+    grid_sweep = current_grid(metrics)
     draw = {}
     for objective in objectives:
         if grid_sweep:
@@ -703,12 +705,8 @@ def _sweep_figures(results_folder, metrics) -> dict:
         else:
             draw[f"step-metrics-{objective}"] = partial(plot_case_step_metrics, metrics,
                                                         objective)
-    from bluerov_cli import tables  # lazy: pandas, which the figures of a run do not need
-
-    series_path = tables.table_path(results_folder, "timeseries")
-    if series_path is None or grid_sweep:
+    if series is None or grid_sweep:
         return draw
-    series = tables.read_table(series_path)
     for variable in SERIES:
         draw[f"cases-{variable.split('_')[0]}"] = partial(
             plot_case_series, series, variable, objectives,

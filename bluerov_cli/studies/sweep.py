@@ -283,8 +283,10 @@ class SweepResult:
                 tables.write_table(folder, "timeseries", self.to_frame(), "parquet")
         tables.atomic_write_csv(folder / "summary.csv", self.summary)
         tables.atomic_write_csv(folder / "gains.csv", self.gains)
+        # The series parsed once, here: the processes drawing the figures share it.
+        series = None if tables.current_grid(self.metrics) else self.to_frame()
         (submit or call_now)(draw_figures, folder / "plots", "write_sweep_plots",
-                             {"results_folder": folder, "metrics": self.metrics,
+                             {"metrics": self.metrics, "series": series,
                               "figure_format": figure_format}).result()
         results.write_manifest(folder, self.manifest)
 
