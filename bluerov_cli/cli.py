@@ -325,7 +325,7 @@ def run(
         result = study.run(bars(quiet), note=None if quiet else note)
         _save(result, folder, figure_format, submit=draw, table_format=table_format)
     if not quiet:
-        print_metrics(result.metrics, title=f"{study.case.name}: median over "
+        print_metrics(result.columns("metrics"), title=f"{study.case.name}: median over "
                       f"{study.case.samples} sample(s)")
         done_line(f"results in {bold(folder)}", start)
     if result.diverged:

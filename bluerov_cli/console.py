@@ -409,24 +409,39 @@ def fmt(value, digits=4):
     return f"{value:.{digits}g}"
 
 
-def print_metrics(frame, *, title):
+def print_metrics(metrics, *, title):
     """Median over the samples of each metric of
     :data:`bluerov_cli.metric_registry.RUN_COLUMNS`, per axis, the axis's unit beside its name
-    (a column of its own would leave too little of 80 columns for the headers' whole words)."""
-    from bluerov_cli.metric_registry import RUN_COLUMNS  # lazy: NumPy, for start-up time
+    (a column of its own would leave too little of 80 columns for the headers' whole words).
+
+    ``metrics`` is the metrics table, ``{column: values}`` or a frame; a median leaves out
+    NaN (of the samples that have the metric), NaN if none has it.
+    """
+    import numpy as np  # lazy: for start-up time
+
+    from bluerov_cli.metric_registry import RUN_COLUMNS
 
     table = Table(title=title, title_justify="left")
     table.add_column("axis [unit]")
     for label in RUN_COLUMNS.values():
         table.add_column(label, justify="right")
-    grouped = frame.groupby("axis", sort=False)
+    axes = np.asarray(metrics["axis"], dtype=object)
     for axis in AXES:
-        if axis not in grouped.groups:
+        rows = axes == axis
+        if not rows.any():
             continue
-        rows = grouped.get_group(axis)
-        table.add_row(f"{axis} [{rows['unit'].iloc[0]}]",
-                      *[f"{rows[c].median():.4g}" for c in RUN_COLUMNS])
+        unit = np.asarray(metrics["unit"], dtype=object)[rows][0]
+        table.add_row(f"{axis} [{unit}]",
+                      *[f"{_median(np.asarray(metrics[c], dtype=float)[rows]):.4g}"
+                        for c in RUN_COLUMNS])
     out.print(table)
+
+
+def _median(values):
+    import numpy as np
+
+    known = values[~np.isnan(values)]
+    return float(np.median(known)) if known.size else float("nan")
 
 
 def print_evaluation(result):

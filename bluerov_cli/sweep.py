@@ -59,7 +59,7 @@ from bluerov_cli.results import (
     remove_empty_folders,
 )
 from bluerov_cli.simulate import METRIC_SIGNALS, Scenario, simulate
-from bluerov_cli.tables import CSV_FLOAT_FORMAT, metrics_frame, timeseries_frame
+from bluerov_cli.tables import csv_text, metrics_frame, timeseries_frame
 from bluerov_cli.tuning import evaluate_gains
 
 CHUNK_DIGITS = 6
@@ -255,9 +255,9 @@ def run_chunk(items, progress: Callable[[float], None] | None = None
     # The frames hold the items group by group, one row per axis; put them in item order.
     grouped = np.argsort([p for positions in groups.values() for p in positions])
     rows = (len(AXES) * grouped[:, None] + np.arange(len(AXES))).ravel()
-    metrics_text = _csv(metrics.iloc[rows])
+    metrics_text = csv_text(metrics.iloc[rows])
     series_parts.sort(key=lambda part: part[0])  # scenario order, whatever the grouping
-    series_text = (_csv(pd.concat([s for _, s in series_parts], ignore_index=True))
+    series_text = (csv_text(pd.concat([s for _, s in series_parts], ignore_index=True))
                    if series_parts else None)
     return metrics_text, series_text
 
@@ -266,10 +266,6 @@ def _group_progress(progress, before: int, size: int, steps: int, n_steps: int) 
     """``progress(scenarios_done)`` of a chunk from the steps of the run of one of its groups
     (``size`` scenarios, after ``before`` of the chunk's)."""
     progress(before + size * steps / n_steps)
-
-
-def _csv(frame: pd.DataFrame) -> str:
-    return frame.to_csv(index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
 
 
 @dataclass(frozen=True)

@@ -14,25 +14,24 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bluerov_cli.dynamics import thruster_thrusts
-from bluerov_cli.layout import (
-    CSV_DEGREES,
-    STATES,
-    TAU_F_SIGNALS,
-    THRUST_COLUMNS,
-    TIMESERIES_COLUMNS,
-    TIMESERIES_UNITS,
-)
-from bluerov_cli.metric_registry import AXIS_UNITS, METRICS
+from bluerov_cli import columns as table_columns
+from bluerov_cli.columns import TABLE_FORMATS
+from bluerov_cli.layout import THRUST_COLUMNS, TIMESERIES_UNITS
+from bluerov_cli.metric_registry import AXIS_UNITS
 from bluerov_cli.results import FILE_MODE, atomic_write_text
-
-CSV_FLOAT_FORMAT = "%.10g"
-"""Ten significant digits: stable text, far below any physical tolerance."""
 
 
 def csv_text(frame: pd.DataFrame) -> str:
-    """A table as CSV text, with a fixed float format so that equal runs give equal bytes."""
-    return frame.to_csv(index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
+    """A table as CSV text (:func:`bluerov_cli.columns.csv_text` of its columns: a fixed float
+    format, so that equal runs give equal bytes)."""
+    return table_columns.csv_text((name, _values(column)) for name, column in frame.items())
+
+
+def _values(column: pd.Series) -> np.ndarray:
+    # a NumPy column as it is; any other (strings, nullable numbers) as objects, None if missing
+    if isinstance(column.dtype, np.dtype):
+        return column.to_numpy()
+    return column.to_numpy(dtype=object, na_value=None)
 
 
 def atomic_write_csv(path, frame: pd.DataFrame) -> None:
@@ -41,92 +40,21 @@ def atomic_write_csv(path, frame: pd.DataFrame) -> None:
 
 
 def metrics_frame(result, *, labels=None, axis_labels=None) -> pd.DataFrame:
-    """Time-domain metrics of a :class:`~bluerov_cli.simulate.SimulationResult`.
-
-    One row per scenario and axis: identifiers, the axis's ``unit``, one column per entry of
-    :data:`bluerov_cli.metric_registry.METRICS` in its unit on the axis (heading errors in
-    degrees), status and divergence time [s].
-
-    Parameters
-    ----------
-    result : SimulationResult
-    labels : sequence of dict, optional
-        Extra identifying columns per scenario (e.g. objective, sweep parameters), put first.
-    axis_labels : sequence of dict, optional
-        Extra columns per scenario and axis, ``{axis: {column: value}}``, put last (e.g. the
-        linear metrics of the scenario's gains).
-    """
-    per_axis = result.axis_metrics()
-    status = result.status
-    rows = []
-    for c, sc in enumerate(result.scenarios):
-        for axis in per_axis:
-            row = dict(labels[c]) if labels is not None else {}
-            row.update({"case": sc.name, "scenario": sc.index, "sample": sc.sample,
-                        "seed": sc.seed, "axis": axis, "unit": AXIS_UNITS[axis]})
-            row.update({m.column: m.to_csv(axis, float(per_axis[axis][m.key][c]))
-                        for m in METRICS})
-            row.update({"status": status[c], "diverged_at_s": float(result.diverged_at_s[c])})
-            if axis_labels is not None:
-                row.update(axis_labels[c].get(axis, {}))
-            rows.append(row)
-    return pd.DataFrame(rows)
+    """Time-domain metrics of a :class:`~bluerov_cli.simulate.SimulationResult`, one row per
+    scenario and axis (:func:`bluerov_cli.columns.metric_rows`, whose arguments it takes)."""
+    return pd.DataFrame(table_columns.metric_rows(result, labels=labels, axis_labels=axis_labels))
 
 
 def gains_frame(gain_sets: dict) -> pd.DataFrame:
-    """Every gain set used: one row per set and axis (kp, ki, kd, n and provenance)."""
-    rows = []
-    for label, gains in gain_sets.items():
-        for axis in ("surge", "sway", "yaw"):
-            g = gains[axis]
-            rows.append({"gains": label, "axis": axis, "kp": g.kp, "ki": g.ki, "kd": g.kd,
-                         "n": g.n, "source": str(gains.provenance.get("source", ""))})
-    return pd.DataFrame(rows)
+    """Every gain set used: one row per set and axis (:func:`bluerov_cli.columns.gain_rows`)."""
+    return pd.DataFrame(table_columns.gain_rows(gain_sets))
 
 
 def timeseries_frame(result, columns=None) -> pd.DataFrame:
-    """Trajectories in long format (one row per scenario and record time), angles in degrees:
-    the columns and units of :data:`bluerov_cli.layout.TIMESERIES_COLUMNS`, and for a vehicle
-    with thrusters each thruster's thrust [N] (:data:`bluerov_cli.layout.THRUST_COLUMNS`).
-
-    Parameters
-    ----------
-    result : bluerov_cli.simulate.SimulationResult
-    columns : sequence of int, optional
-        Scenarios to include (all by default).
-    """
-    columns = range(len(result.scenarios)) if columns is None else list(columns)
-    blocks = []
-    for c in columns:
-        scenario = result.scenarios[c]
-        block = {"case": scenario.name, "sample": scenario.sample, "scenario": scenario.index,
-                 "time_s": result.time_s}
-        for name in result.signals:
-            block[name] = result.signal(name)[:, c]
-        if scenario.vehicle.thrusters is not None and set(TAU_F_SIGNALS) <= set(result.signals):
-            # Each thruster's thrust, a function of the recorded tau_f (no state of its own).
-            thrusts = thruster_thrusts(scenario.vehicle, [block[name] for name in TAU_F_SIGNALS])
-            block.update(zip(THRUST_COLUMNS, thrusts))
-        blocks.append(pd.DataFrame(block))
-    frame = pd.concat(blocks, ignore_index=True)
-    for name in result.signals:
-        if STATES.rows[STATES.index(name)].unit in CSV_DEGREES:
-            frame[name] = np.degrees(frame[name])
-    return frame.rename(columns=TIMESERIES_COLUMNS)
-
-
-TABLE_FORMATS = ("csv", "parquet")
-"""The formats of ``metrics`` and ``timeseries`` tables (``--format``)."""
-
-PARQUET_ROWS = 1_000_000
-"""Time series of more rows than this are written as Parquet when no format is chosen (a CSV of
-that size is some 110 MB); metrics, gains and summaries stay CSV unless Parquet is chosen."""
-
-
-def timeseries_format(rows: int, chosen: str | None = None) -> str:
-    """The format of a time series of ``rows`` rows: ``chosen``, else CSV up to
-    :data:`PARQUET_ROWS` rows and Parquet beyond."""
-    return chosen or ("parquet" if rows > PARQUET_ROWS else "csv")
+    """Trajectories in long format, angles in degrees
+    (:func:`bluerov_cli.columns.timeseries_columns`, of the scenarios ``columns`` of
+    ``result``, by default all)."""
+    return pd.DataFrame(table_columns.timeseries_columns(result, columns))
 
 
 def atomic_write_parquet(path, frame: pd.DataFrame) -> None:

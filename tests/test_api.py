@@ -11,7 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 import bluerov_cli as br
-from bluerov_cli import tables
+from bluerov_cli import columns
 from bluerov_cli.cli import app
 from bluerov_cli.layout import TIMESERIES_UNITS
 from bluerov_cli.shipped import CONFIGS, DEFAULT_CASE
@@ -118,8 +118,8 @@ def test_parquet_tables_read_back_exactly(run_result, tmp_path):
 
 def test_large_time_series_default_to_parquet(run_result, tmp_path, monkeypatch):
     rows = len(run_result.timeseries)
-    assert tables.timeseries_format(rows) == "csv"
-    monkeypatch.setattr(tables, "PARQUET_ROWS", rows - 1)
+    assert columns.timeseries_format(rows) == "csv"
+    monkeypatch.setattr(columns, "PARQUET_ROWS", rows - 1)
     run_result.save(tmp_path)
     assert (tmp_path / "timeseries.parquet").is_file()
     assert (tmp_path / "metrics.csv").is_file()  # metrics stay CSV unless chosen
@@ -168,4 +168,4 @@ def test_example_runs(script, tmp_path):
 def test_cli_choices_are_the_table_formats():
     from bluerov_cli.cli import TableFormat
 
-    assert tuple(TableFormat) == tables.TABLE_FORMATS
+    assert tuple(TableFormat) == columns.TABLE_FORMATS

@@ -11,7 +11,10 @@ from typer.testing import CliRunner
 
 from bluerov_cli import console
 from bluerov_cli.cli import app
-from bluerov_cli.studies.run import RunResult
+from bluerov_cli.columns import CSV_FLOAT_FORMAT
+from bluerov_cli.config import load_case
+from bluerov_cli.studies.common import with_options
+from bluerov_cli.studies.run import RunResult, RunStudy
 
 runner = CliRunner()
 CASES = ROOT / "configs" / "cases"
@@ -269,32 +272,29 @@ def test_the_figures_process_is_forked_before_the_run_loads_pandas_and_the_numer
     assert (tmp_path / "run" / "plots" / "positions.png").is_file()
 
 
-def test_a_run_sets_its_figures_going_before_it_loads_pandas(tmp_path):
-    """The simulation and the figures' submission need no pandas (imported only for the
-    tables, while the figures are drawn); the tables are the same when made afterwards."""
+def test_a_run_loads_no_pandas(tmp_path):
+    """A run writes its CSV tables without pandas (:mod:`bluerov_cli.columns`), and prints
+    its metrics without it; the tables are pandas' text of the frames the API gives."""
     import subprocess
     import sys
 
     code = ("import sys\n"
-            "from concurrent.futures import Future\n"
-            "from bluerov_cli.config import load_case\n"
-            "from bluerov_cli.studies.run import RunStudy\n"
-            "result = RunStudy(load_case(sys.argv[1])).run()\n"
-            "seen = ['pandas' in sys.modules]\n"
-            "def submit(*args):\n"
-            "    seen.append('pandas' in sys.modules)\n"
-            "    done = Future()\n"
-            "    done.set_result(None)\n"
-            "    return done\n"
-            "result.save(sys.argv[2], submit=submit)\n"
-            "print(seen, 'pandas' in sys.modules)\n")
-    done = subprocess.run([sys.executable, "-c", code, str(BASE), str(tmp_path / "run")],
-                          capture_output=True, text=True, check=True)
-    assert done.stdout.strip() == "[False, False] True"
-    result = invoke("run", BASE, "--out", tmp_path / "cli")
-    assert result.exit_code == 0, result.output
-    for name in ("metrics.csv", "timeseries.csv", "gains.csv"):
-        assert (tmp_path / "run" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes()
+            "from bluerov_cli import cli\n"
+            "try:\n"
+            "    cli.app(sys.argv[1:])\n"
+            "except SystemExit as exit:\n"
+            "    print(exit.code, 'pandas' in sys.modules)\n")
+    done = subprocess.run([sys.executable, "-c", code, "run", str(BASE), "--out",
+                           str(tmp_path / "run"), "--duration", "30"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "0 False"
+    assert "median over 1 sample(s)" in done.stdout
+    result = RunStudy(with_options(load_case(BASE), duration_s=30.0)).run()
+    frames = {"metrics": result.metrics, "timeseries": result.timeseries, "gains": result.gains}
+    for name, frame in frames.items():
+        text = frame.to_csv(index=False, float_format=CSV_FLOAT_FORMAT, lineterminator="\n")
+        assert (tmp_path / "run" / f"{name}.csv").read_text() == text
 
 
 def test_table_headers_keep_their_units_and_nothing_is_cut(tmp_path):

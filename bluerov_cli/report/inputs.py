@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from bluerov_cli import AXES
+from bluerov_cli.columns import CSV_FLOAT_FORMAT
 from bluerov_cli.config import load_case, load_objective, read_toml
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.metric_registry import SUMMARY_METRICS
@@ -22,7 +23,6 @@ from bluerov_cli.statistics import (
     paired_comparison,
 )
 from bluerov_cli.studies.sensitivity import reading_suffix
-from bluerov_cli.tables import CSV_FLOAT_FORMAT
 from bluerov_cli.tuning import PAPER_OBJECTIVES, case_plants
 
 DEFAULT_CONFIGS = CONFIGS
@@ -39,7 +39,7 @@ sensitivity folder of several plant readings holds ``sensitivity-READING.csv`` f
 
 TABLE_PRECISION = 10.0 ** (1 - int(re.fullmatch(r"%\.(\d+)g", CSV_FLOAT_FORMAT)[1]))
 """Relative precision of the floats in results tables (one unit in the last of the significant
-digits of ``tables.CSV_FLOAT_FORMAT``); paired values closer than this are the same."""
+digits of ``columns.CSV_FLOAT_FORMAT``); paired values closer than this are the same."""
 
 GAIN_FAMILIES = (("paper", "paper-"), ("ours", ""))
 """The gain families of the case study and the prefix of their objectives' names in a sweep:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from bluerov_cli import columns as table_columns
 from bluerov_cli import config, results
 from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.errors import SimulationError
@@ -89,9 +90,9 @@ class RunStudy:
 class RunResult:
     """The tables of a run, and the simulation behind them while it is in memory.
 
-    A run just simulated makes each table from its simulation when it is first asked for
-    (importing pandas then: :meth:`save` sets the figures going first); a loaded one reads
-    them from its files.
+    A run just simulated makes each table from its simulation when it is first asked for, as
+    columns (:meth:`columns`, without pandas: :meth:`save` writes CSV from them) and as a
+    frame (importing pandas then); a loaded one reads them from its files.
 
     Attributes
     ----------
@@ -102,14 +103,15 @@ class RunResult:
     gain_set : GainSet or None
         The gains the run used; None for a loaded result.
     frames : dict
-        The tables made or read so far, by name (:attr:`metrics`, :attr:`timeseries`,
-        :attr:`gains`).
+        The tables made or read so far as frames, by name (:attr:`metrics`,
+        :attr:`timeseries`, :attr:`gains`).
     """
 
     manifest: dict
     simulation: SimulationResult | None = field(default=None, repr=False)
     gain_set: GainSet | None = field(default=None, repr=False)
     frames: dict = field(default_factory=dict, init=False, repr=False)
+    _columns: dict = field(default_factory=dict, init=False, repr=False)
 
     @property
     def metrics(self) -> pd.DataFrame:
@@ -128,15 +130,27 @@ class RunResult:
 
     def _frame(self, name: str) -> pd.DataFrame:
         if name not in self.frames:
-            from bluerov_cli import tables  # lazy: pandas, once the figures are under way
+            import pandas as pd  # lazy: for start-up time (save writes CSV without it)
 
-            if name == "metrics":
-                self.frames[name] = tables.metrics_frame(self.simulation)
-            elif name == "timeseries":
-                self.frames[name] = tables.timeseries_frame(self.simulation)
-            else:
-                self.frames[name] = tables.gains_frame({self.gain_set.name: self.gain_set})
+            self.frames[name] = pd.DataFrame(self.columns(name))
         return self.frames[name]
+
+    def columns(self, name: str) -> dict:
+        """The table ``name`` (``metrics``, ``timeseries`` or ``gains``) as ``{column:
+        values}``, the columns of its file; without pandas for a run just simulated
+        (:mod:`bluerov_cli.columns`)."""
+        if name in self.frames:
+            return {column: values.to_numpy() for column, values in self.frames[name].items()}
+        if name not in self._columns:
+            if name == "metrics":
+                table = table_columns.rows_as_columns(table_columns.metric_rows(self.simulation))
+            elif name == "timeseries":
+                table = table_columns.timeseries_columns(self.simulation)
+            else:
+                table = table_columns.rows_as_columns(
+                    table_columns.gain_rows({self.gain_set.name: self.gain_set}))
+            self._columns[name] = table
+        return self._columns[name]
 
     @property
     def case_name(self) -> str:
@@ -149,14 +163,14 @@ class RunResult:
     @property
     def diverged(self) -> bool:
         """Whether any scenario diverged."""
-        return bool((self.metrics["status"] != "ok").any())
+        return any(status != "ok" for status in self.columns("metrics")["status"])
 
     def save(self, folder, *, submit=None, table_format=None, figure_format="png") -> None:
         """Write metrics.csv, timeseries.csv, gains.csv, manifest.toml and (with the
         simulation) plots/ into ``folder``.
 
         ``table_format`` ``csv`` or ``parquet`` for metrics and time series; by default metrics
-        are CSV and the time series CSV up to :data:`bluerov_cli.tables.PARQUET_ROWS` rows.
+        are CSV and the time series CSV up to :data:`bluerov_cli.columns.PARQUET_ROWS` rows.
 
         ``submit(function, *args)`` returning a future draws the figures elsewhere while the
         tables are written (:func:`bluerov_cli.console.plot_worker`); by default they are drawn
@@ -171,12 +185,11 @@ class RunResult:
             figures = (submit or call_now)(draw_figures, folder / "plots", "write_run_plots",
                                        arguments)
         try:
-            from bluerov_cli import tables  # lazy: pandas, imported while the figures are drawn
-
-            tables.write_table(folder, "metrics", self.metrics, table_format or "csv")
-            tables.write_table(folder, "timeseries", self.timeseries,
-                                tables.timeseries_format(len(self.timeseries), table_format))
-            tables.atomic_write_csv(folder / "gains.csv", self.gains)
+            rows = len(next(iter(self.columns("timeseries").values()), ()))
+            self._write_table(folder, "metrics", table_format or "csv")
+            self._write_table(folder, "timeseries",
+                              table_columns.timeseries_format(rows, table_format))
+            self._write_table(folder, "gains", "csv")
             results.write_manifest(folder, self.manifest)
         except BaseException:
             if figures is not None:
@@ -184,6 +197,15 @@ class RunResult:
             raise
         if figures is not None:
             _figures_done(figures)
+
+    def _write_table(self, folder: Path, name: str, table_format: str) -> None:
+        if table_format == "csv" and name not in self.frames:  # no pandas: from the columns
+            results.atomic_write_text(folder / f"{name}.csv",
+                                      table_columns.csv_text(self.columns(name).items()))
+        else:
+            from bluerov_cli import tables  # lazy: pandas, for Parquet (or frames read)
+
+            tables.write_table(folder, name, self._frame(name), table_format)
 
     @classmethod
     def load(cls, folder) -> RunResult:

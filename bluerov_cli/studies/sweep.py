@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from bluerov_cli import config, results, tables, tuning
+from bluerov_cli import columns, config, results, tables, tuning
 from bluerov_cli import sweep as chunks
 from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.environment import STREAM_KEY_VERSION
@@ -265,7 +265,7 @@ class SweepResult:
         manifest.toml.
 
         ``table_format`` ``csv`` or ``parquet`` for metrics and time series; by default metrics
-        are CSV and the time series CSV up to :data:`bluerov_cli.tables.PARQUET_ROWS` rows. The
+        are CSV and the time series CSV up to :data:`bluerov_cli.columns.PARQUET_ROWS` rows. The
         CSV files are the chunks' text as written; the figures ``figure_format`` files (png, svg
         or pdf), drawn by ``submit(function, *args)`` returning a future (e.g. in two processes,
         :func:`bluerov_cli.console.draw_in_halves`), by default here.
@@ -277,7 +277,7 @@ class SweepResult:
             tables.write_table(folder, "metrics", self.metrics, table_format)
         if self.timeseries_csv is not None:
             rows = self.timeseries_csv.count("\n") - 1  # the header line
-            if tables.timeseries_format(rows, table_format) == "csv":
+            if columns.timeseries_format(rows, table_format) == "csv":
                 results.atomic_write_text(folder / "timeseries.csv", self.timeseries_csv)
             else:
                 tables.write_table(folder, "timeseries", self.to_frame(), "parquet")
