@@ -9,8 +9,10 @@ every CSV file of the project is written by this one function.
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Iterable, Sequence
 from io import StringIO
+from numbers import Integral
 
 import numpy as np
 
@@ -42,49 +44,68 @@ def timeseries_format(rows: int, chosen: str | None = None) -> str:
     return chosen or ("parquet" if rows > PARQUET_ROWS else "csv")
 
 
+CSV_ROWS_AT_A_TIME = 10_000
+"""Rows :func:`csv_text` formats at a time, so that a large table's fields are never all held
+as strings at once (its text is)."""
+
+
 def csv_text(columns: Iterable[tuple[str, Sequence]]) -> str:
     """CSV text of ``columns``, ``(name, values)`` pairs of equal length: a header line, then
-    one line per row, ``\\n`` after each.
+    one line per row, ``\n`` after each.
 
     The text pandas writes for a frame of these columns with ``to_csv(index=False,
-    float_format=CSV_FLOAT_FORMAT, lineterminator="\\n")`` (tested against it): the values of a
+    float_format=CSV_FLOAT_FORMAT, lineterminator="\n")`` (tested against it): the values of a
     float array in :data:`CSV_FLOAT_FORMAT` and NaN as an empty field; integers and booleans
-    as Python prints them; any other value as ``str``, None and NaN empty; a list is a
-    column of Python values (that of a frame made of rows: all numbers and a float among
-    them, it is a float column). Fields are quoted as Python's :mod:`csv` quotes them (those
-    holding a comma, a quote or a line break), as pandas does.
+    as Python prints them; any other value as ``str``, None and NaN empty. A list is a column
+    of Python values, as pandas makes a frame of rows: numbers with a float or a None among
+    them are a float column (None is NaN). Fields are quoted as Python's :mod:`csv` quotes
+    them (those holding a comma, a quote or a line break), as pandas does.
     """
-    columns = list(columns)
+    columns = [(name, _column(values)) for name, values in columns]
     text = StringIO()
     writer = csv.writer(text, lineterminator="\n")
     writer.writerow([name for name, _ in columns])
-    writer.writerows(zip(*(_fields(values) for _, values in columns)))
+    rows = len(columns[0][1][0]) if columns else 0
+    for first in range(0, rows, CSV_ROWS_AT_A_TIME):
+        part = slice(first, first + CSV_ROWS_AT_A_TIME)
+        writer.writerows(zip(*(fields(values[part]) for _, (values, fields) in columns)))
     return text.getvalue()
 
 
-def _fields(values) -> list[str]:
+def _column(values):
+    """``(values, fields)``: the column as a list or an array, and the function that gives the
+    text of a slice of it (its kind decided on the whole column)."""
     if isinstance(values, list | tuple):
         values = list(values)
         if _numbers_with_a_float(values):
-            return _float_fields([float(v) for v in values])
-    else:
-        values = np.asarray(values)
-        kind, values = values.dtype.kind, values.tolist()
-        if kind == "f":
-            return _float_fields(values)
-        if kind in "iu":
-            return [str(v) for v in values]
-    return ["" if v is None or (isinstance(v, float) and v != v) else str(v) for v in values]
+            return values, lambda part: _float_fields([math.nan if v is None else float(v)
+                                                       for v in part])
+        return values, _text_fields
+    values = np.asarray(values)
+    if values.dtype.kind == "f":
+        return values, lambda part: _float_fields(part.tolist())
+    if values.dtype.kind in "iu":
+        return values, lambda part: [str(v) for v in part.tolist()]
+    if values.dtype.kind in "Mmc":
+        raise TypeError(f"no CSV text for values of dtype {values.dtype}")
+    return values, lambda part: _text_fields(part.tolist())
 
 
 def _numbers_with_a_float(values: list) -> bool:
-    # what pandas makes a float64 column of, from rows
-    return (any(isinstance(v, float) for v in values)
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in values))
+    # what pandas makes a float64 column of, from rows: numbers, and a float or a None among them
+    numbers = [v for v in values if v is not None]
+    return (bool(numbers) and (len(numbers) < len(values)
+                               or any(isinstance(v, float) for v in numbers))
+            and all(isinstance(v, Integral | float) and not isinstance(v, bool | np.bool_)
+                    for v in numbers))
 
 
 def _float_fields(values: list[float]) -> list[str]:
     return ["" if v != v else CSV_FLOAT_FORMAT % v for v in values]
+
+
+def _text_fields(values: list) -> list[str]:
+    return ["" if v is None or (isinstance(v, float) and v != v) else str(v) for v in values]
 
 
 def rows_as_columns(rows: list[dict]) -> dict[str, list]:

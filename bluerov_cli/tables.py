@@ -28,9 +28,12 @@ def csv_text(frame: pd.DataFrame) -> str:
 
 
 def _values(column: pd.Series) -> np.ndarray:
-    # a NumPy column as it is; any other (strings, nullable numbers) as objects, None if missing
+    # a NumPy column as it is; pandas' own floats (nullable, pyarrow) as float64, NaN missing;
+    # any other (strings, nullable integers) as objects, None missing
     if isinstance(column.dtype, np.dtype):
         return column.to_numpy()
+    if column.dtype.kind == "f":
+        return column.to_numpy(dtype=np.float64, na_value=np.nan)
     return column.to_numpy(dtype=object, na_value=None)
 
 

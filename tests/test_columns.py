@@ -49,11 +49,12 @@ def test_the_text_of_columns_is_pandas_text(data):
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.fixed_dictionaries({
     "case": TEXTS, "index": st.integers(0, 10**6), "value": FLOATS,
-    "mixed": st.one_of(st.integers(-10**6, 10**6), FLOATS),
+    "mixed": st.one_of(st.integers(-10**12, 10**12), FLOATS),
+    "whole": st.one_of(st.none(), st.integers(-10**12, 10**12)),
     "maybe": st.one_of(st.none(), TEXTS)}), min_size=1, max_size=6))
 def test_the_text_of_rows_is_that_of_pandas_frame_of_them(rows):
-    """Rows as a frame of rows is made (pandas' inference: integers with a float among them
-    are a float column, None an empty field)."""
+    """Rows as a frame of rows is made (pandas' inference: integers with a float or a None
+    among them are a float column, None an empty field)."""
     assert csv_text(rows_as_columns(rows).items()) == pandas_text(pd.DataFrame(rows))
 
 
@@ -61,25 +62,53 @@ def test_missing_values_of_other_dtypes_are_empty_fields():
     """pandas' text and nullable columns: missing values are empty, as pandas writes them."""
     frame = pd.DataFrame({"text": pd.array(["a", None, "c,d"], dtype="string"),
                           "whole": pd.array([1, None, 3], dtype="Int64"),
+                          "nullable": pd.array([0.1 + 0.2, None, 2.0], dtype="Float64"),
                           "number": [0.5, math.nan, 1e300]})
     assert tables.csv_text(frame) == pandas_text(frame) == (
-        'text,whole,number\na,1,0.5\n,,\n"c,d",3,1e+300\n')
+        'text,whole,nullable,number\na,1,0.3,0.5\n,,,\n"c,d",3,2,1e+300\n')
+
+
+def test_a_large_table_is_the_same_text_whatever_the_rows_at_a_time(monkeypatch):
+    """Formatted a few rows at a time, a column's kind is still that of the whole column (a
+    list whose only float is in its last rows is a float column in every row)."""
+    rows = [{"n": 12345678901 + k, "name": f"r{k}"} for k in range(25)] + [{"n": 0.5, "name": ""}]
+    table = rows_as_columns(rows)
+    whole = csv_text(table.items())
+    monkeypatch.setattr(columns, "CSV_ROWS_AT_A_TIME", 4)
+    assert csv_text(table.items()) == whole == pandas_text(pd.DataFrame(rows))
+    assert "1.23456789e+10" in whole
 
 
 @pytest.mark.parametrize("vehicle", [None, "bluerov2-heavy.toml"])
-def test_a_run_s_tables_as_columns_are_its_frames(base_case, vehicle):
-    """The columns a run writes without pandas make the frames the API gives (two noisy
-    samples; the paper's vehicle and one with thrusters, whose thrusts are columns too), and
-    their text is pandas' text of those frames."""
+def test_a_run_s_tables_as_columns(base_case, vehicle):
+    """Two noisy samples, the paper's vehicle and one with thrusters: the metrics' columns are
+    the frame pandas makes of their rows; the time series holds each scenario's recorded
+    signals (angles in degrees) and each thruster's thrust, in the files' dtypes; the text of
+    both is pandas' text of their frames."""
     if vehicle is not None:
         base_case = base_case.with_overrides(
             vehicle=config.load_vehicle(CONFIGS / "vehicles" / vehicle))
     scenarios = [replace(sc, duration_s=20.0) for sc in base_case.scenarios()]
     run = simulate(scenarios + [replace(scenarios[0], index=1, sample=1)])
-    for table, frame in ((columns.timeseries_columns(run), tables.timeseries_frame(run)),
-                         (rows_as_columns(columns.metric_rows(run)), tables.metrics_frame(run))):
-        pd.testing.assert_frame_equal(pd.DataFrame(table), frame, check_exact=True)
-        assert csv_text(table.items()) == pandas_text(frame)
+    rows = columns.metric_rows(run)
+    metrics = pd.DataFrame(rows_as_columns(rows))
+    pd.testing.assert_frame_equal(metrics, pd.DataFrame(rows), check_exact=True)
+    series = columns.timeseries_columns(run)
+    frame = pd.DataFrame(series)
+    n = len(run.time_s)
+    assert len(frame) == 2 * n and frame["sample"].dtype == np.int64
+    assert (frame["case"] == base_case.name).all()
+    for c, scenario in enumerate(run.scenarios):
+        rows_of = slice(c * n, (c + 1) * n)
+        assert (series["scenario"][rows_of] == scenario.index).all()
+        np.testing.assert_array_equal(series["time_s"][rows_of], run.time_s)
+        np.testing.assert_array_equal(series["x_m"][rows_of], run.signal("x")[:, c])
+        np.testing.assert_array_equal(series["psi_deg"][rows_of],
+                                      np.degrees(run.signal("psi")[:, c]))
+    thrust_columns = [name for name in series if name.startswith("thrust_")]
+    assert len(thrust_columns) == (0 if vehicle is None else 4)
+    for table, reference in ((rows_as_columns(rows), metrics), (series, frame)):
+        assert csv_text(table.items()) == pandas_text(reference)
 
 
 def test_a_batch_of_vehicles_with_and_without_thrusters_joins_as_pandas_does(base_case):
@@ -91,4 +120,5 @@ def test_a_batch_of_vehicles_with_and_without_thrusters_joins_as_pandas_does(bas
     joined = pd.concat([pd.DataFrame(columns.timeseries_columns(run, [k])) for k in (0, 1)],
                        ignore_index=True)
     pd.testing.assert_frame_equal(tables.timeseries_frame(run), joined, check_exact=True)
-    assert joined.columns[-1] == "thrust_4_n" and joined["thrust_1_n"].isna().sum() == len(run.time_s)
+    assert joined.columns[-1] == "thrust_4_n"
+    assert joined["thrust_1_n"].isna().sum() == len(run.time_s)  # the paper vehicle's rows

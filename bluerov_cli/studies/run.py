@@ -137,8 +137,8 @@ class RunResult:
 
     def columns(self, name: str) -> dict:
         """The table ``name`` (``metrics``, ``timeseries`` or ``gains``) as ``{column:
-        values}``, the columns of its file; without pandas for a run just simulated
-        (:mod:`bluerov_cli.columns`)."""
+        values}`` (a new dict; the values are the result's own, not to be changed), the columns
+        of its file; without pandas for a run just simulated (:mod:`bluerov_cli.columns`)."""
         if name in self.frames:
             return {column: values.to_numpy() for column, values in self.frames[name].items()}
         if name not in self._columns:
@@ -150,7 +150,7 @@ class RunResult:
                 table = table_columns.rows_as_columns(
                     table_columns.gain_rows({self.gain_set.name: self.gain_set}))
             self._columns[name] = table
-        return self._columns[name]
+        return dict(self._columns[name])
 
     @property
     def case_name(self) -> str:
@@ -210,7 +210,7 @@ class RunResult:
     @classmethod
     def load(cls, folder) -> RunResult:
         """The result saved in ``folder`` (without the simulation)."""
-        from bluerov_cli import tables  # lazy: pandas, for start-up time (save, _frame)
+        from bluerov_cli import tables  # lazy: pandas, for start-up time
 
         folder = Path(folder)
         frames = {name: tables.read_table(tables.table_path(folder, name))
@@ -227,7 +227,7 @@ class RunResult:
     def to_xarray(self, table: str = "timeseries"):
         """:meth:`to_frame` as an ``xarray.Dataset`` (:func:`bluerov_cli.tables.dataset`;
         needs the ``xarray`` extra)."""
-        from bluerov_cli import tables  # lazy: pandas (in to_frame's tables already)
+        from bluerov_cli import tables  # lazy: pandas (to_frame's already) and xarray
 
         return tables.dataset(self.to_frame(table), table)
 
