@@ -3,8 +3,8 @@
 Imported only when numba is installed and the ``numba`` engine is in use. It compiles the one
 copy of the physics, :func:`bluerov_cli.dynamics.closed_loop_rates` (not a second one), for the
 numbers of one scenario, and the kernels below loop over the scenarios with it. LLVM vectorises
-those loops (eight scenarios at a time on AVX2, two registers of four: :data:`VECTOR_LANES`),
-because
+those loops (eight scenarios at a time on AVX2 and AVX-512, :data:`VECTOR_LANES`; the normals
+sixteen on AVX-512), because
 
 * the rates keep a scenario's numbers in registers (tuples, no arrays of their own);
 * cos and sin are a polynomial (:func:`cos_sin`) instead of calls into the C library;
@@ -52,9 +52,12 @@ VECTOR_LANES = _vector_lanes_of_host()
 """Scenarios the kernels' loops take at a time (0: as many as LLVM chooses). On AVX2, LLVM's
 cost model picks 4 float64 lanes (one register) and no interleaving for loop bodies as long as
 these; with 8 (two registers a value) two groups of four scenarios are in flight at once, so
-each one's chains of dependent divisions, square roots and products wait less: measured
-(README "Engine"), the engine 10-20 % cheaper per scenario-step, its normals 25 %. Elsewhere
-(not measured: 8 float64 are four registers of 128-bit vector units) LLVM chooses. The width
+each one's chains of dependent divisions, square roots and products wait less. On a processor
+with AVX-512, where LLVM's own choice keeps to 256-bit registers, the 8 lanes are one 512-bit
+register (``zmm`` in the kernels' machine code): measured there (README "Engine"), the engine
+10-20 % cheaper per scenario-step, its normals 25 % (the normals take 16,
+:data:`bluerov_cli._normals_kernels.NORMALS_LANES`). Elsewhere (not measured: 8 float64 are
+four registers of 128-bit vector units) LLVM chooses. The width
 changes no number: lanes and scalar remainder perform the same IEEE operations, and the
 kernels are compiled with floating-point reductions kept in order (:func:`_vector_lanes`)."""
 
@@ -159,9 +162,13 @@ def _without_vectoriser_remarks():
 
 
 class KernelCompiler(CompilerBase):
-    """numba's nopython pipeline, with the loops vectorised :data:`VECTOR_LANES` lanes wide
+    """numba's nopython pipeline, with the loops vectorised :attr:`lanes` lanes wide
     (:func:`_vector_lanes`; numba compiles under its global lock, so the setting reaches only
     this compilation and those nested in it)."""
+
+    lanes = VECTOR_LANES
+    """Scenarios a loop takes at a time (0: LLVM's choice); a subclass may set its own, which
+    the functions compiled inside its compilation (a kernel's callees) take too."""
 
     def define_pipelines(self):
         pipeline = DefaultPassBuilder.define_nopython_pipeline(self.state)
@@ -173,7 +180,7 @@ class KernelCompiler(CompilerBase):
         """Passes of a kind of kernel added to the pipeline (none here)."""
 
     def _compile_core(self):
-        with _vector_lanes(VECTOR_LANES):
+        with _vector_lanes(self.lanes):
             return super()._compile_core()
 
 

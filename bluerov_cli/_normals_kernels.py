@@ -15,6 +15,7 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
+from llvmlite import binding as llvm
 from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, overload, register_jitable
@@ -23,13 +24,39 @@ from bluerov_cli import _kernels, layout, normals
 from bluerov_cli._kernels import VECTOR_LANES, NoAliasCompiler, cached_kernel, inlined
 from bluerov_cli.layout import I_NOISE
 
+
+def _normals_lanes_of_host() -> int:
+    """Twice :data:`bluerov_cli._kernels.VECTOR_LANES` on a processor with AVX-512, else the
+    same: see :data:`NORMALS_LANES`."""
+    return 2 * VECTOR_LANES if llvm.get_host_cpu_features().get("avx512f", False) else VECTOR_LANES
+
+
+NORMALS_LANES = _normals_lanes_of_host()
+"""Scenarios the normals' loops take at a time. On AVX-512 eight float64 fill one register, so
+the kernels' eight lanes keep one group of scenarios in flight (two on AVX2, in registers of
+four: :data:`bluerov_cli._kernels.VECTOR_LANES`); a scenario's normals are chains
+of dependent divisions, square roots and products (Box-Muller's logarithm, sine and cosine) and
+Philox's products, which two groups in flight hide better: measured (README "Engine"), the
+normals 13 -> 11 ns per scenario-step at 1024 scenarios, where the RK4's steps got slower with
+16 lanes (44-49 -> 54-56 ns without noise) and keep eight. Sixteen lanes change no number (the
+same IEEE operations in every lane and in the scalar remainder); a batch of fewer than 16
+scenarios draws its normals in the scalar remainder (a few milliseconds of a 600 s run)."""
+
+
+class NormalsCompiler(NoAliasCompiler):
+    """:class:`bluerov_cli._kernels.NoAliasCompiler` with :data:`NORMALS_LANES` lanes (the
+    functions a kernel compiles on the way, its ``inlined`` callees, take them too)."""
+
+    lanes = NORMALS_LANES
+
+
 # numba's disk cache notices edits to this file only: the kernels are closures over a digest of
 # the modules they compile (the numbers and the rows of the layout) and of the one that compiles
 # them (its compiler, and the vectoriser's lanes, which depend on the processor), a part of their
 # cache key (as in bluerov_cli._kernels).
 SOURCES_DIGEST = hashlib.sha256(b"".join(
     Path(module.__file__).read_bytes() for module in (normals, layout, _kernels))
-    + f"lanes {VECTOR_LANES}".encode()).hexdigest()
+    + f"lanes {NORMALS_LANES}".encode()).hexdigest()
 
 
 @intrinsic
@@ -120,7 +147,7 @@ def _measurement_noise_of_step(keys, step, sigma, packed, j):
 
 
 def _current_innovations(sources):
-    @cached_kernel(NoAliasCompiler, error_model="numpy")
+    @cached_kernel(NormalsCompiler, error_model="numpy")
     def current_innovations(keys, first_step, scale, innovation):
         """``innovation[j, i, k] = scale[i, k] z_i`` of the current normals ``z`` of step
         ``first_step + j`` of the stream ``keys[:, k]``, for every row of ``innovation``
@@ -145,7 +172,7 @@ def _current_innovations(sources):
 
 
 def _measurement_noise(sources):
-    @cached_kernel(NoAliasCompiler, error_model="numpy")
+    @cached_kernel(NormalsCompiler, error_model="numpy")
     def measurement_noise(keys, first_step, sigma, packed):
         """``packed[j, I_NOISE + i, k] = sigma[i, k] z_i + 0`` of the noise normals ``z`` of
         step ``first_step + j`` of the stream ``keys[:, k]``, for every step of ``packed``

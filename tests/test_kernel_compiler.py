@@ -1,5 +1,5 @@
-"""The kernels' compiler: loops vectorised VECTOR_LANES lanes wide (on AVX2), sums kept in
-order, and only the kernels' own compilations affected."""
+"""The kernels' compiler: loops vectorised VECTOR_LANES lanes wide (on AVX2; the normals'
+NORMALS_LANES), sums kept in order, and only the kernels' own compilations affected."""
 
 import os
 import re
@@ -60,9 +60,10 @@ def test_kernels_loops_take_vector_lanes_at_a_time_and_the_others_the_compilers_
     before = _vectors(_compiled(_copy(_loop))[1])
     if f"<{VECTOR_LANES} x double>" in before:
         pytest.skip("LLVM's own choice is already VECTOR_LANES lanes on this processor")
-    for compiler in (KernelCompiler, NoAliasCompiler):
+    for compiler, lanes in ((KernelCompiler, VECTOR_LANES), (NoAliasCompiler, VECTOR_LANES),
+                            (_normals_kernels.NormalsCompiler, _normals_kernels.NORMALS_LANES)):
         kernel, ir = _compiled(_copy(_loop), pipeline_class=compiler)
-        assert _lanes_multiplying_by(ir, "3.000000e+00") == VECTOR_LANES
+        assert _lanes_multiplying_by(ir, "3.000000e+00") == lanes
         x = np.arange(37.0)
         out = np.empty_like(x)
         kernel(x, out)
