@@ -550,7 +550,7 @@ def report(
     start = time.perf_counter()
     with handled_errors():
         built = reports.write_report(results_dirs, out_dir, force=force, configs=configs,
-                                     reference=reference)
+                                     reference=reference, submit=draw_in_halves)
     if not quiet:
         counts = built.manifest["findings"]
         done_line(f"report in {bold(out_dir / 'REPORT.md')}: {len(built.sections)} "

@@ -154,9 +154,8 @@ def test_report_links_resolve_and_bytes_reproduce(sweep_dir, sensitivity_dir, co
     copied = (tmp_path / "one" / "figures" / "fig09-sensitivity-surge-rise_time.png").read_bytes()
     assert b"tEXt" not in copied and copied.startswith(report.PNG_SIGNATURE)
 
-    again = invoke("report", sweep_dir, sensitivity_dir, "--out", tmp_path / "two",
-                   "--configs", configs, "--quiet")
-    assert again.exit_code == 0, again.output
+    # The command writes its figures in two processes; the same report written in one.
+    report.write_report([sweep_dir, sensitivity_dir], tmp_path / "two", configs=configs)
     one = {p.relative_to(tmp_path / "one"): p.read_bytes()
            for p in sorted((tmp_path / "one").rglob("*")) if p.is_file()}
     two = {p.relative_to(tmp_path / "two"): p.read_bytes()
@@ -1016,3 +1015,19 @@ def test_transfer_section_reproduces_and_names_its_producer(transfer_dirs, sweep
     assert f"`{sweep_dir.name}`" in first.markdown.split("## Transfer")[0]
     alone = report.build_report(report.read_inputs([sweep_dir]), configs=configs)
     assert "configs/sweeps/transfer.toml" in alone.markdown.split("## Transfer")[1]
+
+
+def test_the_figures_shares_are_every_figure_once_the_drawn_ones_spread(tmp_path):
+    """Two shares of a report's figures: each figure in one of them, the drawn ones (costlier
+    than the copies) one in each."""
+    import matplotlib.pyplot as plt
+
+    from bluerov_cli.report.document import Figure, write_figures
+
+    source = tmp_path / "copied.png"
+    source.write_bytes(report.PNG_SIGNATURE)
+    figures = [Figure(f"copy{k}.png", source=source) for k in range(3)]
+    figures += [Figure(f"drawn{k}.png", draw=plt.figure) for k in range(2)]
+    written = [write_figures(tmp_path, figures, {"share": (k, 2)}) for k in range(2)]
+    assert sorted(p.name for share in written for p in share) == sorted(f.name for f in figures)
+    assert [sum(p.name.startswith("drawn") for p in share) for share in written] == [1, 1]

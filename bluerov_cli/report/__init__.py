@@ -41,11 +41,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bluerov_cli.config import dump_toml
+from bluerov_cli.drawing import call_now
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.report.case_series import _figure8, _retune_figures, _series_figures
 from bluerov_cli.report.case_steps import _step_figures
 from bluerov_cli.report.document import PNG_SIGNATURE as PNG_SIGNATURE
-from bluerov_cli.report.document import Document
+from bluerov_cli.report.document import Document, write_figures
 from bluerov_cli.report.document import _strip_png_text as _strip_png_text
 from bluerov_cli.report.findings import KINDS, VERDICTS, Finding
 from bluerov_cli.report.findings import _ratio as _ratio
@@ -162,9 +163,14 @@ def _capability(item: ResultsInput) -> Capability:
                       float(result.manifest["capability"]["max_error_m"]))
 
 
-def write_report(paths, out, *, force: bool = False, configs=None, reference=None) -> Report:
+def write_report(paths, out, *, force: bool = False, configs=None, reference=None,
+                 submit=None) -> Report:
     """Check the inputs, build the report and write ``out/REPORT.md``, ``out/figures/*.png``
     and ``out/manifest.toml`` atomically (nothing is written on bad input).
+
+    ``submit(function, folder, figures, arguments)`` returning a finished future writes the
+    figures, possibly in two processes (:func:`bluerov_cli.console.draw_in_halves`); by
+    default here.
 
     Raises
     ------
@@ -184,8 +190,7 @@ def write_report(paths, out, *, force: bool = False, configs=None, reference=Non
     with staged_folder(out) as staging:
         figures = staging / "figures"
         figures.mkdir()
-        for figure in report.figures:
-            figure.write(figures / figure.name)
+        (submit or call_now)(write_figures, figures, list(report.figures), {}).result()
         atomic_write_text(staging / "REPORT.md", report.markdown)
         atomic_write_text(staging / "manifest.toml", dump_toml(report.manifest))
     return report

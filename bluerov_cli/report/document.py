@@ -52,6 +52,26 @@ class Figure:
             plots.save(self.draw(), path)
 
 
+DRAWN_FIGURE_COST = 100.0
+"""What a figure drawn here costs against one copied from a results folder, for sharing them
+between processes (:func:`write_figures`)."""
+
+
+def write_figures(folder: Path, figures, arguments: dict) -> list:
+    """Write the share ``arguments["share"]`` ``(k, n)`` (all by default) of ``figures`` into
+    ``folder``, split so that ``n`` processes write them at once (the drawn ones spread
+    evenly, :func:`bluerov_cli.plots.parts.shares`); returns the paths written."""
+    from bluerov_cli.plots.parts import shares
+
+    k, n = arguments.get("share", (0, 1))
+    costs = [1.0 if figure.source is not None else DRAWN_FIGURE_COST for figure in figures]
+    paths = []
+    for index in shares(costs, n)[k]:
+        paths.append(folder / figures[index].name)
+        figures[index].write(paths[-1])
+    return paths
+
+
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 PNG_TEXT_CHUNKS = {b"tEXt", b"zTXt", b"iTXt", b"tIME"}
 
