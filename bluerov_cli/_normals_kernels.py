@@ -40,7 +40,8 @@ Philox's products, which two groups in flight hide better: measured (README "Eng
 normals 13 -> 11 ns per scenario-step at 1024 scenarios, where the RK4's steps got slower with
 16 lanes (44-49 -> 54-56 ns without noise) and keep eight. Sixteen lanes change no number (the
 same IEEE operations in every lane and in the scalar remainder); a batch of fewer than 16
-scenarios draws its normals in the scalar remainder (a few milliseconds of a 600 s run)."""
+scenarios draws its normals in the scalar remainder (10 scenarios: about 20 ns a scenario-step
+more, 12 ms of a 600 s run)."""
 
 
 class NormalsCompiler(NoAliasCompiler):
