@@ -10,13 +10,14 @@ import gc
 import multiprocessing
 import os
 import pickle
+import signal
 import time
 from concurrent.futures import Future
 from contextlib import contextmanager
 from datetime import timedelta
 from functools import partial
 from pathlib import Path
-from signal import SIGKILL, SIGTERM
+from signal import SIGINT, SIGKILL, SIGTERM
 
 import typer
 from rich.console import Console
@@ -330,6 +331,9 @@ def draw_in_halves(draw_figures, folder, function, arguments) -> Future:
         gc.unfreeze()
 
 
+_INTERRUPTS = {SIGINT, SIGTERM}
+
+
 def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
     """``draw_figures(folder, function, arguments)`` with the figures shared between this
     process and a fork of it (``arguments["share"]`` ``(k, 2)``), both with matplotlib loaded
@@ -344,10 +348,16 @@ def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
 
     parent = os.getpid()
     reader, writer = os.pipe()
+    # Interrupts wait while the fork is made, so that none reaches the fork before it runs its
+    # own branch (where the command's handlers would raise into the command's clean-up).
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
     child = os.fork()
     if child == 0:  # the second share, then out without the parent's exit handlers
         status = 1
         try:
+            for number in _INTERRUPTS:  # an interrupt ends the fork, whatever this one does
+                signal.signal(number, signal.SIG_DFL)
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             os.close(reader)
             die_with_parent(parent)
             outcome = _pickled_outcome(
@@ -357,6 +367,7 @@ def _draw_halves(draw_figures, folder, function, arguments) -> tuple:
             status = 0
         finally:
             os._exit(status)
+    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
     os.close(writer)
     with os.fdopen(reader, "rb") as pipe:
         try:

@@ -372,6 +372,23 @@ def test_an_error_of_the_fork_that_needs_its_arguments_comes_back_whole(tmp_path
     assert (raised.value.path, raised.value.key) == ("figures.toml", "a.b")
 
 
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="figures drawn in two processes need fork")
+def test_an_interrupt_ends_the_fork_instead_of_raising_into_the_command(tmp_path):
+    """The fork draws with the system's handlers of Ctrl-C and SIGTERM (they end it: the
+    command's would raise into the command's clean-up there), and neither process is left with
+    them blocked (they wait only while the fork is made)."""
+    import signal
+
+    def draw(folder, function, arguments):
+        return (signal.getsignal(signal.SIGINT) is signal.SIG_DFL,
+                signal.getsignal(signal.SIGTERM) is signal.SIG_DFL,
+                signal.pthread_sigmask(signal.SIG_BLOCK, []))
+
+    here, fork = console._draw_halves(draw, tmp_path, "figures", {})
+    assert fork[:2] == (True, True) and here[0] is False  # pytest's process keeps Python's
+    assert not {signal.SIGINT, signal.SIGTERM} & (set(here[2]) | set(fork[2]))
+
+
 def test_the_entry_point_leaves_its_objects_to_the_system_at_exit(monkeypatch):
     import gc
 

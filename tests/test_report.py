@@ -1,5 +1,6 @@
 """``bluerov report``: links resolve, bytes reproduce, bad input is refused, findings computed."""
 
+import os
 import re
 import shutil
 import struct
@@ -131,10 +132,23 @@ def sensitivity_dir(tmp_path_factory):
 
 
 def test_report_links_resolve_and_bytes_reproduce(sweep_dir, sensitivity_dir, configs,
-                                                  tmp_path):
+                                                  tmp_path, monkeypatch):
+    shares = tmp_path / "shares.txt"
+    write = report.write_figures
+
+    def recorded(folder, figures, arguments):  # which process writes which share
+        with shares.open("a") as log:
+            log.write(f"{os.getpid()} {arguments.get('share')}\n")
+        return write(folder, figures, arguments)
+
+    monkeypatch.setattr(report, "write_figures", recorded)
     first = invoke("report", sweep_dir, sensitivity_dir, "--out", tmp_path / "one",
                    "--configs", configs, "--quiet")
     assert first.exit_code == 0, first.output
+    written = dict(reversed(line.split(" ", 1)) for line in shares.read_text().splitlines())
+    assert sorted(written) == ["(0, 2)", "(1, 2)"] and written["(0, 2)"] == str(os.getpid())
+    assert written["(1, 2)"] != str(os.getpid())  # the command's figures in two processes
+    monkeypatch.setattr(report, "write_figures", write)
     text = (tmp_path / "one" / "REPORT.md").read_text()
     links = IMAGE.findall(text)
     assert len(links) >= 12  # Fig 8, 9-12, 13, 14-15, 16-18, 19-21 (x2) and more
@@ -1031,3 +1045,27 @@ def test_the_figures_shares_are_every_figure_once_the_drawn_ones_spread(tmp_path
     written = [write_figures(tmp_path, figures, {"share": (k, 2)}) for k in range(2)]
     assert sorted(p.name for share in written for p in share) == sorted(f.name for f in figures)
     assert [sum(p.name.startswith("drawn") for p in share) for share in written] == [1, 1]
+
+
+@pytest.mark.parametrize("where", ["here", "fork"])
+def test_a_figure_that_fails_in_either_process_leaves_no_report(sweep_dir, sensitivity_dir,
+                                                                configs, tmp_path, monkeypatch,
+                                                                where):
+    """A drawn figure that fails, in this process's share or the fork's: the command fails
+    and leaves neither the report nor its staging folder."""
+    from bluerov_cli.report.document import Figure
+
+    command, write = os.getpid(), Figure.write
+
+    def failing(self, path):
+        if self.source is None and (os.getpid() == command) == (where == "here"):
+            raise RuntimeError("a figure failed")
+        write(self, path)
+
+    monkeypatch.setattr(Figure, "write", failing)
+    (tmp_path / "out").mkdir()
+    result = invoke("report", sweep_dir, sensitivity_dir, "--out", tmp_path / "out" / "report",
+                    "--configs", configs, "--quiet")
+    assert result.exit_code != 0
+    assert "a figure failed" in str(result.exception) + result.output
+    assert list((tmp_path / "out").iterdir()) == []

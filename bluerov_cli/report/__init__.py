@@ -169,7 +169,8 @@ def write_report(paths, out, *, force: bool = False, configs=None, reference=Non
     and ``out/manifest.toml`` atomically (nothing is written on bad input).
 
     ``submit(function, folder, figures, arguments)`` returning a finished future writes the
-    figures, possibly in two processes (:func:`bluerov_cli.console.draw_in_halves`); by
+    figures, here or in a fork of this process too (:func:`bluerov_cli.console.draw_in_halves`:
+    the figures hold the functions that draw them, which do not pickle to another process); by
     default here.
 
     Raises
