@@ -50,7 +50,7 @@ as strings at once (its text is)."""
 
 
 def csv_text(columns: Iterable[tuple[str, Sequence]]) -> str:
-    """CSV text of ``columns``, ``(name, values)`` pairs of equal length: a header line, then
+    r"""CSV text of ``columns``, ``(name, values)`` pairs of equal length: a header line, then
     one line per row, ``\n`` after each.
 
     The text pandas writes for a frame of these columns with ``to_csv(index=False,
