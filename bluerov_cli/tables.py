@@ -1,7 +1,8 @@
 """The tables of results: frames of a simulation, and their files (CSV, Parquet, xarray).
 
-Written through :func:`bluerov_cli.results.atomic_write_text` (a temporary file and a rename)
-with a fixed float format, so that equal runs give equal bytes.
+Written through :func:`bluerov_cli.results.atomic_write_text` (a temporary file and a rename),
+CSV as :func:`bluerov_cli.columns.csv_text` writes it (a fixed float format), so that equal runs
+give equal bytes.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ the warning of a case whose mean current is beyond the static capability.
 
 This layer reads and writes files (through :mod:`bluerov_cli.config`, :mod:`bluerov_cli.results`
 and :mod:`bluerov_cli.tables`); the numerics it calls never do. Free of pandas, so that a run
-loads it only for its tables (:class:`bluerov_cli.studies.run.RunResult`).
+loads it only for a frame or Parquet (:class:`bluerov_cli.studies.run.RunResult`).
 """
 
 from __future__ import annotations
