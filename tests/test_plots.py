@@ -278,7 +278,7 @@ def test_tune_step_figures_draw_the_step_from_the_set_point(tmp_path, monkeypatc
     plants = case_plants(case)
     gains = load_gains(ROOT / "configs" / "gains" / "balanced.toml")  # surge b = 0.22
     drawn = {}
-    monkeypatch.setattr(plots, "plot_linear_steps",
+    monkeypatch.setattr(plots.tuning, "plot_linear_steps",  # where write_tuning_plots finds it
                         lambda closed, **kw: drawn.update(closed) or plots.plt.figure())
     margins = {a: loop_margins(gains[a].transfer_function() * plants[a]) for a in plants}
     plots.write_tuning_plots(tmp_path, plants, gains, margins, None, title="t")

@@ -50,6 +50,13 @@ def fixed_margins(fig, *, left=0.9, right=0.25, top=0.45, bottom=0.55, hspace=0.
                         bottom=bottom / height, hspace=hspace, wspace=wspace)
 
 
+SERIES = {"x_m": "x [m]", "y_m": "y [m]", "psi_deg": "heading [deg]"}
+"""The position and heading columns of the sweeps' and comparisons' time series, and their
+axis labels."""
+
+MAP_LABEL_PT = 7.0
+"""Size of the labels in the cells of maps [pt]."""
+
 MAX_LINE_POINTS = 2000
 """Long records are thinned to this many points per line for drawing (no visible change)."""
 
