@@ -337,16 +337,22 @@ def validate(
     files: Annotated[list[Path], typer.Argument(help="Files to check.", show_default=False)],
     quiet: QUIET = False,
 ):
-    """Check case, gains and vehicle files without running anything.
+    """Check case, gains, vehicle, objective and sweep files without running anything.
 
-    Example: **bluerov validate configs/cases/*.toml configs/gains/*.toml**
+    Example: **bluerov validate configs/cases/1-30-0.1-fx-lv1.toml configs/gains/rapid.toml**
+
+    A case is checked as a run checks it before any work: its files, and its step against
+    the fastest filter of its gains and vehicle.
     """
     from bluerov_cli import config
+    from bluerov_cli.studies.common import check_step, step_source
 
     bad = 0
     for path in files:
         try:
-            kind, _ = config.load_any(path)
+            kind, loaded = config.load_any(path)
+            if kind == "case":
+                check_step(loaded.scenarios()[:1], source=step_source(loaded))
         except (BluerovError, OSError, ValueError) as exc:
             error_line(exc)
             bad += 1
@@ -595,12 +601,11 @@ def schema(
     if out_dir.exists() and not out_dir.is_dir():
         raise fail(f"{out_dir}: exists and is not a folder (--out)", 2)
     targets = {k: out_dir / f"{k}.schema.json" for k in kinds}
-    present = [str(p) for p in targets.values() if p.exists()]
-    if present and not force:
-        raise fail(f"{present[0]}: exists; use --force to replace it", 2)
     from bluerov_cli import results  # lazy: NumPy, the configuration, for start-up time
 
     with handled_errors():
+        for path in targets.values():
+            results.check_file_destination(path, force=force)
         out_dir.mkdir(parents=True, exist_ok=True)
         for k, path in targets.items():
             results.atomic_write_text(path, texts[k])
@@ -663,9 +668,8 @@ def export(
     with handled_errors():
         gains = config.load_gains(gains_file)
         case = config.load_case(case_file or shipped.DEFAULT_CASE)
-        path = out_dir / f"{gains_file.stem}-{case.name}{export.SUFFIXES[to.value]}"
-        if path.exists() and not force:
-            raise results.ResultsExistError(f"{path}: exists; use --force to replace it")
+        path = results.check_file_destination(
+            out_dir / f"{gains_file.stem}-{case.name}{export.SUFFIXES[to.value]}", force=force)
         results.atomic_write_text(path, export.export_text(export.export_data(gains, case),
                                                            to.value))
     if not quiet:

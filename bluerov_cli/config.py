@@ -1119,13 +1119,15 @@ def detect_kind(path) -> str:
         return "sweep"
     if "select" in data or "bounds" in data:
         return "objective"
-    if all(axis in data for axis in AXES):
+    if any(key.lower() in AXES for key in data):  # the loader names an axis missing or misspelt
         return "gains"
     if "mass_kg" in data:
         return "vehicle"
     if "current" in data or "control" in data:
         return "case"
-    raise ConfigError(path, None, "cannot tell what kind of file this is (case, gains, vehicle)")
+    raise ConfigError(path, None, "cannot tell what kind of file this is: it has none of the "
+                      "keys of a case (current, control), gains (surge, sway, yaw), a vehicle "
+                      "(mass_kg), an objective (select, bounds) or a sweep (cases)")
 
 
 LOADERS = {"vehicle": load_vehicle, "gains": load_gains, "case": load_case,

@@ -118,11 +118,19 @@ def one_message(message: str) -> WrapValidator:
     return WrapValidator(validate)
 
 
+MAX_NAME_LENGTH = 100
+"""Most characters of a run name: the results folder's name adds the options given to it, and
+a file system's names end at 255 bytes."""
+
+
 def plain_name(value: str) -> str:
-    """A run name becomes a folder under results/: no separators, not only dots, no padding."""
-    if not value or value.strip(".") == "" or any(ch in value for ch in "/\\\0") \
-            or value != value.strip():
+    """A run name becomes a folder under results/ and a figure's title: no separators or
+    control characters, not only dots, no padding, at most :data:`MAX_NAME_LENGTH` characters."""
+    if not value or value.strip(".") == "" or any(ch in value for ch in "/\\") \
+            or not value.isprintable() or value != value.strip():
         raise ValueError(f"must be a plain folder name, got {value!r}")
+    if len(value) > MAX_NAME_LENGTH:
+        raise ValueError(f"must be at most {MAX_NAME_LENGTH} characters, got {len(value)}")
     return value
 
 

@@ -8,6 +8,7 @@ what drawing needs.
 
 from __future__ import annotations
 
+import warnings
 from concurrent.futures import Future
 from pathlib import Path
 
@@ -19,7 +20,11 @@ def draw_figures(folder: Path, function: str, arguments: dict):
     """
     from bluerov_cli import plots
 
-    return getattr(plots, function)(folder, **arguments)
+    with warnings.catch_warnings():
+        # A diverged scenario's record is NaN from its divergence on: its figures draw the
+        # rest, and NumPy's note that a median over NaN alone is NaN is no news to the user.
+        warnings.filterwarnings("ignore", "All-NaN (slice|axis) encountered", RuntimeWarning)
+        return getattr(plots, function)(folder, **arguments)
 
 
 def call_now(function, *args) -> Future:

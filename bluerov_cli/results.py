@@ -24,7 +24,7 @@ import tomllib
 from contextlib import contextmanager, suppress
 from datetime import UTC, datetime
 from importlib.metadata import PackageNotFoundError, version
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 from bluerov_cli import __version__
 from bluerov_cli.config import dump_toml
@@ -105,13 +105,27 @@ def folder_checksums(folder) -> dict[str, str]:
             and path.relative_to(folder).as_posix() not in (MARKER, STAGING_MARK)}
 
 
+def _inside(name) -> bool:
+    """Whether the marker's entry ``name`` is a path inside the folder: relative, in POSIX form,
+    without ``..`` or ``.`` (what :func:`staged_folder` writes)."""
+    if not isinstance(name, str) or not name or "\\" in name or "\0" in name:
+        return False
+    path = PurePosixPath(name)
+    return not path.is_absolute() and path.as_posix() == name and not any(
+        part in ("..", ".") for part in path.parts)
+
+
 def written_files(folder) -> dict[str, str] | None:
-    """The files bluerov wrote in ``folder`` by its :data:`MARKER` (None: no readable marker)."""
+    """The files bluerov wrote in ``folder`` by its :data:`MARKER` (None: no readable marker,
+    or one that names a path outside the folder, which bluerov never writes: such a marker is
+    not trusted with anything, so that no marker copied or edited can have a file elsewhere
+    deleted)."""
     try:
         document = tomllib.loads((Path(folder) / MARKER).read_text(encoding="utf-8"))
-        return {entry["path"]: entry["sha256"] for entry in document["files"]}
+        written = {entry["path"]: entry["sha256"] for entry in document["files"]}
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError):
         return None
+    return written if all(_inside(name) for name in written) else None
 
 
 def foreign_entries(folder, written: dict[str, str] | None) -> list[str]:
@@ -128,8 +142,8 @@ def foreign_entries(folder, written: dict[str, str] | None) -> list[str]:
         elif path.is_dir():
             if name not in own_dirs:
                 foreign.append(name + "/")
-        elif name != MARKER and written.get(name) != _sha256(path):
-            foreign.append(name)
+        elif name != MARKER and (name not in written or written[name] != _sha256(path)):
+            foreign.append(name)  # a file not listed is foreign unread
     # a folder listed as foreign stands for what it holds
     return [n for n in foreign if not any(n.startswith(d) and n != d for d in foreign
                                           if d.endswith("/"))]
@@ -147,17 +161,23 @@ def check_replaceable(path) -> None:
     if not path.is_dir() or not any(path.iterdir()):
         return
     written = written_files(path)
+    if written is None:  # refused at once: nothing under it is read (it may be anything, /)
+        held = sorted(entry.name + ("/" if entry.is_dir() and not entry.is_symlink() else "")
+                      for entry in path.iterdir())
+        why = (f"its {MARKER} is not one bluerov wrote" if os.path.lexists(path / MARKER)
+               else f"no {MARKER}")
+        raise ResultsExistError(f"{path}: not a bluerov results folder ({why}); not "
+                                f"replacing it; it holds {_listing(held)}")
     foreign = foreign_entries(path, written)
-    if written is None:
-        raise ResultsExistError(f"{path}: not a bluerov results folder (no {MARKER}); not "
-                                f"replacing it; it holds {_listing(foreign)}")
     if foreign:
         raise ResultsExistError(f"{path}: holds files bluerov did not write: "
                                 f"{_listing(foreign)}; not replacing it")
 
 
 def _nearest_existing(path: Path) -> Path:
-    while not path.exists() and path != path.parent:
+    """``path`` or its nearest ancestor that exists, a link to nowhere included (which is then
+    no folder to write in)."""
+    while not os.path.lexists(path) and path != path.parent:
         path = path.parent
     return path
 
@@ -170,26 +190,48 @@ def check_destination(path, *, force: bool) -> Path:
     if path.is_symlink():
         raise ResultsExistError(f"{path}: is a symbolic link; give the folder itself "
                                 f"({os.path.realpath(path)})")
-    if path.exists() and not force:
-        raise ResultsExistError(f"{path}: results folder exists; use --force to replace it")
     if path.exists() and not path.is_dir():
         raise ResultsExistError(f"{path}: exists and is not a folder")
+    if path.exists() and not force:
+        raise ResultsExistError(f"{path}: results folder exists; use --force to replace it")
     if path.exists():
         check_replaceable(path)
+    _check_writable(path)
+    return path
+
+
+def check_file_destination(path, *, force: bool) -> Path:
+    """Refuse to write the file ``path`` where it is a folder, where it exists unless
+    ``force``, or where it cannot be written (its folder read-only, or a file); before any
+    work. Returns it as a Path."""
+    path = Path(path)
+    if path.is_dir():
+        raise ResultsExistError(f"{path}: is a folder")
+    if os.path.lexists(path) and not force:
+        raise ResultsExistError(f"{path}: exists; use --force to replace it")
+    _check_writable(path)
+    return path
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse ``path`` if the nearest of its folders that exists is no folder or read-only."""
     ancestor = _nearest_existing(path.absolute().parent)
     if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
         raise ResultsExistError(f"{path}: cannot be written ({ancestor} is "
                                 f"{'not a folder' if not ancestor.is_dir() else 'read-only'})")
-    return path
 
 
 def remove_written(folder) -> bool:
     """Delete the files bluerov wrote in ``folder`` (its :data:`MARKER`), then the folders
     they leave empty; anything else stays. Returns whether ``folder`` is gone."""
     folder = Path(folder)
+    inside = folder.resolve()
     for name in written_files(folder) or {}:
-        if (folder / name).is_file() and not (folder / name).is_symlink():
-            (folder / name).unlink()
+        path = folder / name
+        # only a regular file that is where the marker says, under no link to elsewhere
+        if path.is_file() and not path.is_symlink() and path.resolve().parent.is_relative_to(
+                inside):
+            path.unlink()
             file_operation()
     (folder / MARKER).unlink(missing_ok=True)
     file_operation()

@@ -7,7 +7,9 @@ wheel all find the same files here, whatever the working directory.
 
 from __future__ import annotations
 
+import os
 import shutil
+from contextlib import suppress
 from importlib.resources import files
 from pathlib import Path
 
@@ -61,23 +63,51 @@ def copy_configs(destination) -> list[Path]:
     Raises
     ------
     DestinationExistsError
-        Some of the files exist in ``destination`` already, or ``destination`` is a file.
+        Some of the files exist in ``destination`` already (a link counts, even one to
+        nowhere), or ``destination`` or a folder of the files is not a folder.
     """
     destination = Path(destination)
-    if destination.exists() and not destination.is_dir():
-        raise DestinationExistsError(f"{destination}: exists and is not a folder")
     names = shipped_files()
-    present = [name for name in names if (destination / name).exists()]
-    if present:
-        raise DestinationExistsError(
-            f"{destination / present[0]}: exists ({len(present)} of the {len(names)} shipped "
-            "files are there already); nothing copied")
-    written = []
-    for name in names:
-        target = destination / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        # "x": a file that appeared since the check above is not replaced either.
-        with (CONFIGS / name).open("rb") as source, target.open("xb") as copy:
-            shutil.copyfileobj(source, copy)
-        written.append(target)
+    in_the_way = _in_the_way(destination, names)
+    if in_the_way:
+        raise DestinationExistsError(f"{in_the_way[0]}; nothing copied")
+    written, made = [], []
+    try:
+        for name in names:
+            target = destination / name
+            for folder in reversed([target.parent, *target.parent.parents]):
+                if not folder.is_dir():
+                    folder.mkdir()
+                    made.append(folder)
+            # "x": a file that appeared since the check above is not replaced either.
+            with (CONFIGS / name).open("rb") as source, target.open("xb") as copy:
+                written.append(target)
+                shutil.copyfileobj(source, copy)
+    except BaseException:  # a copy stopped midway (a full disk, Ctrl-C) takes back its own
+        for path in written:
+            path.unlink(missing_ok=True)
+        for folder in reversed(made):
+            with suppress(OSError):
+                folder.rmdir()
+        raise
     return written
+
+
+def _in_the_way(destination: Path, names: list[Path]) -> list[str]:
+    """What keeps the shipped files ``names`` from being copied into ``destination``, as
+    messages: a file (or a link, even to nowhere) where one of them goes, or anything but a
+    folder where a folder of them goes; empty when nothing does."""
+    ancestor = destination
+    while not os.path.lexists(ancestor) and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return [f"{ancestor}: exists and is not a folder"]
+    folders = sorted({folder for name in names for folder in (destination / name).parents
+                      if destination in (folder, *folder.parents)})
+    blocked = [f"{folder}: exists and is not a folder" for folder in folders
+               if os.path.lexists(folder) and not folder.is_dir()]
+    present = [destination / name for name in names if os.path.lexists(destination / name)]
+    if present:
+        blocked.append(f"{present[0]}: exists ({len(present)} of the {len(names)} shipped "
+                       f"files {'is' if len(present) == 1 else 'are'} there already)")
+    return blocked

@@ -132,15 +132,15 @@ def check_step_stability(scenarios) -> None:
         Naming the scenario, the mode and the largest safe step.
     """
     for sc in scenarios:
-        modes = {f"{axis} derivative filter N": g.n for axis, g in zip(AXES, sc.gains.axes)}
-        modes["propulsion low-pass w_f"] = sc.vehicle.lowpass_rad_s
-        name, rate = max(modes.items(), key=lambda item: item[1])
+        modes = {(f"{axis} derivative filter", "N"): g.n for axis, g in zip(AXES, sc.gains.axes)}
+        modes[("propulsion low-pass", "w_f")] = sc.vehicle.lowpass_rad_s
+        (name, symbol), rate = max(modes.items(), key=lambda item: item[1])
         if rate * sc.dt_s >= RK4_REAL_STABILITY_LIMIT:
             raise StabilityError(
-                f"scenario {sc.name!r} (sample {sc.sample}): {name} = {rate:g} rad/s with "
-                f"dt = {sc.dt_s:g} s gives N*dt = {rate * sc.dt_s:.3g} >= "
+                f"scenario {sc.name!r} (sample {sc.sample}): {name} {symbol} = {rate:g} rad/s "
+                f"with dt = {sc.dt_s:g} s gives {symbol}*dt = {rate * sc.dt_s:.3g} >= "
                 f"{RK4_REAL_STABILITY_LIMIT}, outside RK4's stability region; use dt below "
-                f"{largest_stable_step(rate):.4g} s")
+                f"{largest_stable_step(rate):.4g} s, or a smaller {symbol}")
 
 
 def batch_parameters(scenarios) -> BatchParameters:

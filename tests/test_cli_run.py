@@ -204,6 +204,52 @@ def test_validate_accepts_every_shipped_file():
     assert result.output.count("ok ") == len(files)
 
 
+def test_validate_refuses_a_case_whose_step_its_gains_cannot_take(tmp_path):
+    """validate checks a case's step as a run does before any work: a derivative filter too
+    fast for the step is exit 2 for both, naming the step's file and key and the filter."""
+    gains = tmp_path / "fast.toml"
+    gains.write_text((ROOT / "configs" / "gains" / "paper-balanced.toml").read_text()
+                     .replace("n = 109.48", "n = 1e12", 1))
+    assert "n = 1e12" in gains.read_text()
+    case = tmp_path / "fast-case.toml"
+    case.write_text(BASE.read_text().replace("../", f"{BASE.parent.parent}/")
+                    .replace(f"{BASE.parent.parent}/gains/paper-balanced.toml", str(gains)))
+    assert str(gains) in case.read_text()
+    for command in (("validate", case), ("run", case, "--duration", 5, "--quiet", "--out",
+                                         tmp_path / "out")):
+        result = invoke(*command)
+        assert result.exit_code == 2, result.output
+        line = result.output.replace("\n", "")
+        assert f"{case}: simulation.dt_s" in line and "surge derivative filter N" in line
+        assert "or a smaller N" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_validate_names_a_gains_file_s_missing_axis(tmp_path):
+    text = (ROOT / "configs" / "gains" / "paper-balanced.toml").read_text()
+    start, end = text.index("[yaw]"), text.index("[provenance]")
+    (tmp_path / "g.toml").write_text(text[:start] + text[end:])
+    (tmp_path / "e.toml").write_text("")
+    result = invoke("validate", tmp_path / "g.toml", tmp_path / "e.toml")
+    assert result.exit_code == 2
+    assert "g.toml: yaw: missing value" in result.output
+    assert "e.toml: cannot tell what kind of file this is" in result.output
+    assert "objective" in result.output and "sweep" in result.output
+
+
+@pytest.mark.parametrize("name, why", [("tab\there", "plain folder name"),
+                                        ("x" * 101, "at most 100 characters")])
+def test_a_case_name_that_cannot_name_a_folder_is_refused(tmp_path, name, why):
+    case = tmp_path / "named.toml"
+    text = BASE.read_text().replace("../", f"{BASE.parent.parent}/")
+    assert 'name = "1-30-0.1-fx-lv1"' in text
+    case.write_text(text.replace('name = "1-30-0.1-fx-lv1"', f'name = "{name}"'.replace(
+        "\t", "\\t")))
+    for command in (("validate", case), ("run", case, "--quiet")):
+        result = invoke(*command)
+        assert result.exit_code == 2 and why in result.output and "name" in result.output
+
+
 def test_run_result_saves_what_it_loads(tmp_path):
     """save -> load -> save gives the same bytes for every file but the figures (a loaded result
     has no simulation to draw)."""

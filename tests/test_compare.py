@@ -104,3 +104,12 @@ def test_the_mean_of_runs_that_never_settle_is_infinite():
     assert _finite_mean(np.array([np.inf, 2.0, 4.0])) == 3.0
     assert np.isnan(_finite_mean(np.array([np.nan, np.nan])))
     assert np.isnan(_finite_mean(np.array([np.inf, -np.inf])))
+
+
+@pytest.mark.parametrize("duration, message", [(-5, "must be positive, got -5"),
+                                               (0.155, "must cover at least two record")])
+def test_a_bad_duration_is_the_option_s_fault_not_the_case_file_s(tmp_path, duration, message):
+    result = invoke("compare", BALANCED, RAPID, "--duration", duration, "--out", tmp_path / "c")
+    assert result.exit_code == 2, result.output
+    assert f"error: --duration: {message}" in result.output
+    assert not (tmp_path / "c").exists()

@@ -426,3 +426,26 @@ def test_the_shares_of_the_sensitivity_figures_are_the_whole_figures_to_the_byte
         sorted(path.name for path in whole)
     for path in whole:
         assert (tmp_path / "halves" / path.name).read_bytes() == path.read_bytes()
+
+
+def test_a_diverged_run_s_figures_draw_without_warnings(tmp_path):
+    """A scenario that diverged is NaN from then on: its figures draw what there is, and
+    NumPy's warnings of medians over NaN alone do not reach the user's terminal."""
+    import warnings
+
+    from bluerov_cli import config, drawing
+    from bluerov_cli.simulate import simulate
+
+    text = (ROOT / "configs" / "gains" / "paper-balanced.toml").read_text()
+    assert "kd = 21.157" in text
+    (tmp_path / "g.toml").write_text(text.replace("kd = 21.157", "kd = 1e308"))
+    case = config.load_case(ROOT / "configs" / "cases" / "1-30-0.1-fx-lv1.toml").with_overrides(
+        gains=config.load_gains(tmp_path / "g.toml"), duration_s=5.0, samples=2)
+    result = simulate(case.scenarios())
+    assert np.isnan(result.signal("x")).all(axis=1).any()  # every sample NaN at some time
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        paths = drawing.draw_figures(tmp_path / "plots", "write_run_plots",
+                                     {"result": result, "title": "diverged"})
+    assert [str(w.message) for w in caught] == []
+    assert sorted(p.name for p in paths) == ["positions.png", "thrust.png", "track.png"]

@@ -103,6 +103,75 @@ def test_force_refuses_any_folder_with_a_manifest_it_did_not_make(tmp_path):
     assert (folder / "src" / "main.c").read_text() == "c\n"
 
 
+@pytest.mark.parametrize("outside", ["../thesis.txt", "ABSOLUTE"])
+def test_force_never_deletes_a_file_a_marker_names_outside_its_folder(tmp_path, outside):
+    """A marker edited, or copied from elsewhere, to list a path outside its folder is not
+    bluerov's: the folder is refused and the file named stays."""
+    out, thesis = tmp_path / "res", tmp_path / "thesis.txt"
+    assert run_short(out).exit_code == 0
+    thesis.write_text("my thesis\n")
+    name = str(thesis) if outside == "ABSOLUTE" else outside
+    with (out / results.MARKER).open("a") as marker:
+        marker.write(f'\n[[files]]\npath = "{name}"\nsha256 = "{"0" * 64}"\n')
+    forced = run_short(out, "--force")
+    assert forced.exit_code == 2
+    assert f"its {results.MARKER} is not one bluerov wrote" in forced.output
+    assert thesis.read_text() == "my thesis\n"
+    assert results.written_files(out) is None
+
+
+def test_removing_written_files_never_follows_a_link_out_of_the_folder(tmp_path):
+    """remove_written deletes a listed file only where it lies inside the folder, not through
+    a folder that links elsewhere (the marker's path itself is inside)."""
+    elsewhere, folder = tmp_path / "elsewhere", tmp_path / "res"
+    elsewhere.mkdir()
+    (elsewhere / "data.csv").write_text("keep\n")
+    folder.mkdir()
+    (folder / "link").symlink_to(elsewhere)
+    (folder / "own.csv").write_text("own\n")
+    entries = [{"path": name, "sha256": "0" * 64} for name in ("link/data.csv", "own.csv")]
+    (folder / results.MARKER).write_text(tomli_w.dumps({"files": entries}))
+    results.remove_written(folder)
+    assert (elsewhere / "data.csv").read_text() == "keep\n"
+    assert not (folder / "own.csv").exists()
+
+
+def test_force_refuses_a_folder_without_a_marker_reading_nothing_in_it(tmp_path, monkeypatch):
+    """No file of a folder without the marker is read (it may be a disk image, or /): the
+    refusal lists what it holds at its top."""
+    folder = tmp_path / "big"
+    (folder / "deep").mkdir(parents=True)
+    (folder / "disk.img").write_bytes(b"x" * 1000)
+    (folder / "deep" / "more.img").write_bytes(b"y")
+
+    def no_reading(path):
+        raise AssertionError(f"{path} read")
+
+    monkeypatch.setattr(results, "_sha256", no_reading)
+    forced = run_short(folder, "--force")
+    assert forced.exit_code == 2, forced.output
+    assert "no .bluerov-results" in forced.output
+    assert "deep/" in forced.output and "disk.img" in forced.output
+    assert "more.img" not in forced.output
+
+
+def test_out_that_is_a_file_is_named_so_with_or_without_force(tmp_path):
+    mine = tmp_path / "f"
+    mine.write_text("mine\n")
+    for extra in ((), ("--force",)):
+        refused = run_short(mine, *extra)
+        assert refused.exit_code == 2 and "exists and is not a folder" in refused.output
+    assert mine.read_text() == "mine\n"
+
+
+def test_a_link_to_nowhere_on_the_way_to_out_is_refused_before_any_work(tmp_path):
+    (tmp_path / "results").symlink_to(tmp_path / "nowhere")
+    refused = run_short(tmp_path / "results" / "run")
+    assert refused.exit_code == 2
+    assert "cannot be written" in refused.output and "not a folder" in refused.output
+    assert not (tmp_path / "nowhere").exists()
+
+
 def test_force_replaces_its_own_results_and_leaves_user_folders_beside(tmp_path):
     out = tmp_path / "res"
     aside = tmp_path / ".res.old"  # a user's folder with the name an older bluerov used

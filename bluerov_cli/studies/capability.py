@@ -32,6 +32,7 @@ from bluerov_cli.studies.common import (
     run_gains,
     stage,
     step_source,
+    with_options,
 )
 from bluerov_cli.tables import read_csv, read_optional_csv
 
@@ -111,7 +112,7 @@ class CapabilityStudy:
                                        vehicle_path=path.resolve(), name=path.stem)
         else:
             case = config.load_case(path)
-        case = case.with_overrides(samples=samples, duration_s=duration)
+        case = with_options(case, samples=samples, duration_s=duration)
         n = round(360.0 / direction_step_deg) if direction_step_deg > 0 else 0
         if n < 1 or abs(n * direction_step_deg - 360.0) > 1e-9:
             raise ConfigError(None, "--direction-step", f"must divide 360 deg, got "

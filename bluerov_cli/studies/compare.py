@@ -30,6 +30,7 @@ from bluerov_cli.studies.common import (
     elapsed,
     stage,
     step_source,
+    with_options,
 )
 from bluerov_cli.tables import read_csv
 
@@ -120,8 +121,8 @@ class CompareStudy:
         if len(inputs) < 2:
             raise ConfigError(None, "INPUTS", "give two or more gains files or results folders")
         read = [read_gains(path) for path in inputs]
-        case = config.load_case(case_file or shipped.DEFAULT_CASE).with_overrides(
-            samples=samples, seed=seed, duration_s=duration)
+        case = with_options(config.load_case(case_file or shipped.DEFAULT_CASE),
+                            samples=samples, seed=seed, duration_s=duration)
         return cls(case, tuple(g for g, _ in read), unique_labels(g.name for g, _ in read),
                    tuple(source for _, source in read))
 
