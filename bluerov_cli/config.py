@@ -608,7 +608,8 @@ def _config_error(path, prefix: tuple, error: dict) -> ConfigError:
     """One pydantic error as ``file: key: message``.
 
     List indices are left out of the key (``damping.linear``, not ``damping.linear.1``) and
-    turn "must ..." into "values must ..."; a :class:`KeyedValueError` adds its key.
+    turn "must ..." into "values must ..."; in an array of tables the message says which table
+    (``([[thrusters.thruster]] number 2)``); a :class:`KeyedValueError` adds its key.
     """
     loc = (*prefix, *error["loc"])
     cause = (error.get("ctx") or {}).get("error")
@@ -618,6 +619,12 @@ def _config_error(path, prefix: tuple, error: dict) -> ConfigError:
     message = _message(error)
     if isinstance(loc[-1] if loc else None, int) and message.startswith("must "):
         message = f"values {message}"
+    tables = [k for k in range(len(loc) - 1) if isinstance(loc[k], int)
+              and isinstance(loc[k + 1], str)]  # an array of tables: which one
+    if tables:
+        k = tables[-1]
+        array = ".".join(str(part) for part in loc[:k] if not isinstance(part, int))
+        message = f"{message} ([[{array}]] number {loc[k] + 1})"
     return ConfigError(path, ".".join(keys) or None, message)
 
 
@@ -653,8 +660,11 @@ def _message(error: dict) -> str:
     if kind in ("too_short", "too_long"):
         if ctx.get("min_length") == 1:
             return "must be a non-empty list"
-        length = ctx.get("min_length", ctx.get("max_length"))  # lists of a fixed length
-        return f"must be a list of {length} values, got {value!r}"
+        length = ctx.get("min_length", ctx.get("max_length"))
+        if isinstance(value, list) and any(isinstance(item, dict) for item in value):
+            bound = "at least" if kind == "too_short" else "at most"  # an array of tables
+            return f"must have {bound} {length} tables, got {len(value)}"
+        return f"must be a list of {length} values, got {value!r}"  # lists of a fixed length
     if kind == "list_type":
         return f"must be a list, got {got}"
     if kind in ("model_type", "dict_type"):

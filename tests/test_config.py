@@ -125,6 +125,26 @@ def test_a_bad_document_fails_the_schema_and_the_loader_names_file_and_key(
     assert str(error.value) == f"{path}: {line}"
 
 
+def test_an_array_of_tables_is_counted_and_its_table_at_fault_named(tmp_path):
+    """Thrusters are an array of tables: too few is a count, not a dump of the tables, and a
+    bad value says which table (1-based, as they stand in the file)."""
+    heavy = toml(ROOT / "configs" / "vehicles" / "bluerov2-heavy.toml")
+    path = tmp_path / "vehicle.toml"
+    few = {**heavy, "thrusters": {"thruster": heavy["thrusters"]["thruster"][:2]}}
+    second = [dict(unit) for unit in heavy["thrusters"]["thruster"]]
+    second[1]["forward_limit_n"] = -1.0
+    for document, line in (
+            (few, "thrusters.thruster: must have at least 3 tables, got 2"),
+            ({**heavy, "thrusters": {"thruster": second}},
+             "thrusters.thruster.forward_limit_n: must be positive, got -1 "
+             "([[thrusters.thruster]] number 2)")):
+        assert schema_errors("vehicle", document)
+        path.write_text(config.dump_toml(document))
+        with pytest.raises(ConfigError) as error:
+            config.load_vehicle(path)
+        assert str(error.value) == f"{path}: {line}"
+
+
 def test_a_huge_integer_is_too_large_not_a_traceback(tmp_path):
     path = tmp_path / "case.toml"
     path.write_text(BASE.read_text().replace("duration_s = 600.0", "duration_s = 1" + "0" * 400))
