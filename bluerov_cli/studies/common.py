@@ -122,6 +122,11 @@ BYTES_PER_SCENARIO = 2000
 """Estimate: one expanded scenario of a sweep (its Scenario, labels and tables' rows)."""
 
 
+def _count(n: int) -> str:
+    """A count in full up to a trillion (``1,000,000``), beyond in three digits (``1e+300``)."""
+    return f"{n:,}" if n < 10**12 else f"{n:.3g}"
+
+
 def check_size(path, *, scenarios: int, steps: int, recorded_values: float,
                limits: bool = True) -> None:
     """Refuse, before any work, a study whose size passes :data:`MAX_SCENARIO_STEPS` or whose
@@ -139,8 +144,8 @@ def check_size(path, *, scenarios: int, steps: int, recorded_values: float,
     memory = recorded_values * BYTES_PER_RECORDED_VALUE + scenarios * BYTES_PER_SCENARIO
     over = []
     if scenarios * steps > MAX_SCENARIO_STEPS:
-        over.append(f"{scenarios:,} scenarios × {steps:,} steps = {scenarios * steps:.3g} "
-                    f"(limit {MAX_SCENARIO_STEPS:.3g})")
+        over.append(f"{_count(scenarios)} scenarios × {_count(steps)} steps = "
+                    f"{scenarios * steps:.3g} (limit {MAX_SCENARIO_STEPS:.3g})")
     if memory > MAX_MEMORY_BYTES:
         over.append(f"about {memory / 1e9:.3g} GB of memory (limit {MAX_MEMORY_BYTES / 1e9:g} GB)")
     if limits and over:
