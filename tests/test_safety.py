@@ -580,6 +580,14 @@ def test_size_limits_are_checked_before_any_work(tmp_path, sweep_file):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.toml"]
 
 
+def test_a_step_of_almost_nothing_is_refused_in_one_short_line(tmp_path):
+    result = run_short(tmp_path / "r", "--dt", 1e-300)
+    assert result.exit_code == 2, result.output
+    assert "1 scenarios × 5e+300 steps = 5e+300 (limit 1e+10)" in result.output.replace(
+        "\n", "")
+    assert len(result.output) < 200 and not (tmp_path / "r").exists()
+
+
 def test_workers_are_capped_at_the_chunks_and_the_cpus(monkeypatch):
     from bluerov_cli import sweep
 
