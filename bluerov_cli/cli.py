@@ -170,7 +170,8 @@ EVALUATE = Annotated[Path | None, typer.Option(
     help="Evaluate this gains file instead of tuning (results/evaluate-GAINS-CASE) "
     "[default: tune].", show_default=False)]
 GAINS_OUT = Annotated[Path | None, typer.Option(
-    "--gains-out", help="Also write the gains file here [default: not written].")]
+    "--gains-out", help="Also write the gains file here (a file there is replaced only with "
+    "--force) [default: not written].")]
 NO_VERIFY = Annotated[bool, typer.Option(
     "--no-verify", help="Linear model only: no nonlinear selection or check.")]
 Statistic = Enum("Statistic", {name: name for name in ("p95", "median", "mean", "max")},
@@ -246,8 +247,8 @@ def _destination(folder: Path, *, force: bool, also: Path | None = None) -> Path
     from bluerov_cli import results  # lazy: NumPy, the configuration, for start-up time
 
     folder = results.check_destination(folder, force=force)
-    if also is not None and also.exists() and not force:
-        raise results.ResultsExistError(f"{also}: exists; use --force to replace it")
+    if also is not None:
+        results.check_file_destination(also, force=force)
     return folder
 
 

@@ -299,7 +299,7 @@ TARGET_KEYS = ("bandwidth_rad_s", "phase_margin_deg")
 class GainsFile(FileTable):
     """A gains file: one PID per axis."""
 
-    name: Text | None = None
+    name: PlainName | None = None
     """Default: the file name."""
     description: Text = ""
     surge: AxisGainsTable
@@ -504,7 +504,7 @@ class ObjectiveFile(FileTable):
     """A tuning objective: bounds, how to choose among the designs that meet them, the grid,
     the design options and the refinement."""
 
-    name: Text | None = None
+    name: PlainName | None = None
     """Default: the file name."""
     description: Text = ""
     select: Literal[SELECT_RULES] = "max-integral-gain"
@@ -973,7 +973,13 @@ def load_objective(path):
                               phase_margin_grid=(phase[0], phase[1], int(phase[2])),
                               **doc.bounds.model_dump())
     except ValueError as exc:
-        raise ConfigError(path, "grid", str(exc)) from None
+        message = str(exc)
+        for attribute, key in (("bandwidth_grid", "grid.bandwidth_rad_s"),
+                               ("phase_margin_grid", "grid.phase_margin_deg")):
+            if message.startswith(attribute):  # the file's key, not the Objective's
+                raise ConfigError(path, key, message.removeprefix(attribute).lstrip(": ")
+                                  ) from None
+        raise ConfigError(path, "grid", message) from None
     return objective, {"n_factor": design.n_factor, "ms_max": design.ms_max,
                        "n_max_rad_s": design.n_max_rad_s, "alphas": tuple(design.alphas),
                        "setpoint_weights": (design.setpoint_weight_b, design.setpoint_weight_c)}
@@ -1092,6 +1098,10 @@ def load_sweep(path) -> Sweep:
     objectives = []
     for objective_name, entry in doc.objectives.items():
         key = f"objectives.{objective_name}"
+        try:  # it names figures and the rows of the tables
+            plain_name(objective_name)
+        except ValueError as exc:
+            raise ConfigError(path, "objectives", f"{objective_name!r}: {exc}") from None
         objective_path = (None if entry.objective is None
                           else resolve_objective(entry.objective, base=path,
                                                  key=f"{key}.objective"))
@@ -1108,10 +1118,18 @@ def load_sweep(path) -> Sweep:
     grid = {}
     for key in data.get("grid", {}):  # in the file's order: it orders the cartesian product
         values = getattr(doc.grid, key)
+        repeated = [value for k, value in enumerate(values) if value in values[:k]]
+        if repeated:  # a point twice would be its samples twice, as if more were drawn
+            raise ConfigError(path, f"grid.{key}", f"values must differ, got {repeated[0]!r} "
+                              "more than once")
         if key == "gains":
             values = [_file_path(path, "grid.gains", value) for value in values]
-            for gains_path in values:
-                load_gains(gains_path)
+            named: dict[str, Path] = {}
+            for gains_path in values:  # a gains set is known by its name in the tables
+                other = named.setdefault(load_gains(gains_path).name, gains_path)
+                if other != gains_path:
+                    raise ConfigError(path, "grid.gains", f"{other} and {gains_path} have one "
+                                      f"name, {load_gains(gains_path).name!r}: name them apart")
         grid[key] = tuple(values)
     return Sweep(name=name, description=doc.description, path=path, cases=cases,
                  objectives=tuple(objectives), base_case=base_case, samples=doc.samples,

@@ -39,9 +39,9 @@ from bluerov_cli.errors import (
     Terminated,
 )
 
-console = Console(stderr=True)
-"""Messages, progress and errors (stderr)."""
-out = Console()
+console = Console(stderr=True, emoji=False)
+"""Messages, progress and errors (stderr); no emoji codes (``a:b:c/x.toml`` is a path)."""
+out = Console(emoji=False)
 """Tables and the final line of each command (stdout)."""
 
 

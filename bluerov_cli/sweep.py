@@ -157,6 +157,7 @@ def expand(sweep: Sweep, gains_for: Callable, grid_gains: dict | None = None
                     "current_speed_mps": variant.current.speed_mps,
                     "current_heading_deg": variant.current.heading_deg,
                     "cv": variant.current.cv,
+                    "current_correlation_time_s": variant.current.correlation_time_s,
                     "noise": variant.noise_level,
                     "gains": gains.name,
                 }
@@ -661,14 +662,20 @@ def _run_dask(client, payloads, store, report=None):
             client.unsubscribe_topic(topic)
 
 
+SUMMARY_KEYS = ("case", "objective", "control", "gains", "current_speed_mps",
+                "current_heading_deg", "cv", "current_correlation_time_s", "noise", "axis")
+"""The columns of ``metrics.csv`` that tell one condition of a sweep from another (every grid
+key among them), the groups of ``summary.csv``."""
+
+
 def summary_frame(metrics: pd.DataFrame) -> pd.DataFrame:
-    """Per case × objective × axis: mean, std, p5 and p95 of each metric over the samples.
+    """Per condition (case × objective × grid point) × axis: mean, std, p5 and p95 of each
+    metric over the samples; a condition is every label of :func:`expand` but the sample.
 
     Infinite values (never settled) count as such in the percentiles and make the mean ``inf``.
     NaN values (not defined for the scenario) are left out.
     """
-    keys = [k for k in ("case", "objective", "control", "current_speed_mps",
-                        "current_heading_deg", "cv", "noise", "axis") if k in metrics]
+    keys = [k for k in SUMMARY_KEYS if k in metrics]
     codes = metrics.groupby(keys, sort=False).ngroup().to_numpy()  # first appearance order
     order = np.argsort(codes, kind="stable")  # each group's rows, in scenario order
     order = order[codes[order] >= 0]  # rows with a missing key belong to no group

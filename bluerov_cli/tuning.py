@@ -61,6 +61,8 @@ def _grid(name, grid, *, lower, upper):
         raise ValueError(f"{name} needs {lower:g} < lo <= hi < {upper:g}, got ({lo}, {hi})")
     if n == 1 and lo != hi:
         raise ValueError(f"{name}: a single point needs lo == hi, got ({lo}, {hi})")
+    if n > 1 and lo == hi:  # n copies of one design
+        raise ValueError(f"{name}: {n} points need lo < hi, got lo = hi = {lo:g}")
     return (lo, hi, n)
 
 

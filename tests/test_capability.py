@@ -226,3 +226,19 @@ def test_a_bound_that_is_not_positive_is_refused_against_its_option(tmp_path, op
     assert result.exit_code == 2
     assert f"{option}: must be positive, got -1" in result.output
     assert not out.exists()
+
+
+def test_a_fine_direction_step_is_refused_by_the_size_limits_before_any_work(tmp_path):
+    """36,000 directions × 20 speeds × 8 samples of 120 s pass the limit of scenario-steps:
+    refused in one line before the directions are listed or the static curves drawn (the
+    run itself checks too, for a study made in Python)."""
+    out = tmp_path / "cap"
+    result = CliRunner().invoke(app, ["capability", str(ROOT / "configs" / "vehicles" /
+                                                        "bluerov2-paper.toml"),
+                                      "--direction-step", "0.01", "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert "5,760,000 scenarios × 12,000 steps" in result.output.replace("\n", "")
+    assert "--no-limits" in result.output and not out.exists()
+    study = CapabilityStudy.from_files(DEFAULT_CASE, direction_step_deg=90.0)
+    with pytest.raises(config.ConfigError, match="scenarios × 12,000 steps"):
+        replace(study, directions_deg=tuple(np.arange(36000) * 0.01)).run()

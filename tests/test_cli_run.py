@@ -155,6 +155,13 @@ def test_missing_case_file(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_path_is_printed_as_typed_colons_and_all(tmp_path):
+    """``:fire:`` in a path is no emoji code: an error names the file as typed."""
+    result = run_short(tmp_path / "my:fire:case.toml", tmp_path / "out")
+    assert result.exit_code == 2
+    assert "my:fire:case.toml: file not found" in result.output
+
+
 def test_missing_gains_option_file(tmp_path):
     result = run_short(BASE, tmp_path / "out", "--gains", tmp_path / "none.toml")
     assert result.exit_code == 2

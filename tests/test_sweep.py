@@ -10,6 +10,7 @@ import tomllib
 from pathlib import Path
 
 import control
+import pandas as pd
 import pytest
 from conftest import ROOT
 from numpy.testing import assert_allclose
@@ -153,6 +154,10 @@ BAD = [
     ("missing objective", '[objectives.paper]\ngains = "gains/paper-balanced.toml"',
      '[objectives.paper]\ngains = "gains/nothing.toml"\nobjective = "nope"',
      ["small.toml", "objectives.paper.objective", "objective not found"]),
+    ("a grid value twice", "cv = [0.0, 0.15]", "cv = [0.15, 0.15]",
+     ["grid.cv", "values must differ, got 0.15 more than once"]),
+    ("an objective that cannot name a figure", "[objectives.paper]", '[objectives."v1/fast"]',
+     ["objectives", "'v1/fast'", "plain folder name"]),
 ]
 
 
@@ -170,6 +175,40 @@ def test_bad_sweep_files_exit_2_and_write_nothing(configs, tmp_path, what, old, 
     for fragment in fragments:
         assert fragment in lines[0]
     assert not out.exists() and not Path(str(out) + ".partial").exists()
+
+
+def test_two_gains_sets_of_one_name_in_a_grid_are_refused(configs, tmp_path):
+    """A gains set is known by its name in metrics.csv and gains.csv: two of one name would be
+    one set there."""
+    (configs / "gains" / "copy").mkdir()
+    shutil.copy(configs / "gains" / "paper-balanced.toml", configs / "gains" / "copy")
+    sweep = configs / "named.toml"
+    sweep.write_text('name = "named"\ncases = ["cases/1-30-0.1-fx-lv1.toml"]\n\n[grid]\ngains = '
+                     '["gains/paper-balanced.toml", "gains/copy/paper-balanced.toml"]\n')
+    result = invoke("sweep", sweep, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert "grid.gains" in result.output and "have one name, 'paper-balanced'" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("grid", [
+    "correlation_time_s = [5.0, 60.0]",
+    'gains = ["gains/paper-balanced.toml", "gains/paper-rapid.toml"]'])
+def test_every_grid_key_tells_its_points_apart_in_the_tables(configs, tmp_path, grid):
+    """Each point of a grid is its own condition: metrics.csv names it and summary.csv has a
+    row per point and axis, over the sweep's samples (not the points' samples merged)."""
+    path = configs / "one.toml"
+    path.write_text(f'name = "one"\ncases = ["cases/1-30-0.1-fx-lv1.toml"]\nsamples = 2\n'
+                    f'duration_s = 10.0\ntimeseries = "none"\n\n[grid]\n{grid}\n')
+    out = tmp_path / "out"
+    result = invoke("sweep", path, "--out", out, "--quiet")
+    assert result.exit_code == 0, result.output
+    metrics = pd.read_csv(out / "metrics.csv")
+    column = "current_correlation_time_s" if "correlation" in grid else "gains"
+    assert metrics[column].nunique() == 2
+    summary = pd.read_csv(out / "summary.csv")
+    assert len(summary) == 2 * 3 and (summary["samples"] == 2).all()
+    assert summary[column].nunique() == 2
 
 
 def test_retuned_gains_of_the_sweep_restore_the_base_targets(configs, tmp_path):

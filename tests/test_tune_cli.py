@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from bluerov_cli.cli import app
 from bluerov_cli.config import load_case, load_gains, load_objective
+from bluerov_cli.errors import ConfigError
 from bluerov_cli.selection import STATISTICS
 from bluerov_cli.studies.common import run_gains
 from bluerov_cli.studies.tune import TuneResult, meets_margins
@@ -310,3 +311,41 @@ def test_a_retuned_condition_runs_what_the_case_runs():
     assert condition.gains_for(gains) != gains  # the re-tuning changes them: the test can fail
     fixed = envelope_condition(load_case(ROOT / "configs" / "cases" / "1.5-30-0.1-fx-lv1.toml"))
     assert fixed.gains_for(gains) is gains
+
+
+def test_samples_past_a_million_are_refused_as_for_a_run(tmp_path):
+    result = invoke("tune", "--samples", 2_000_000, "--out", tmp_path / "t")
+    assert result.exit_code == 2
+    assert "--samples: must be at most 1000000, got 2000000" in result.output
+    assert not (tmp_path / "t").exists()
+
+
+def test_an_objective_name_that_cannot_name_a_folder_is_refused(tmp_path):
+    text = (ROOT / "configs" / "objectives" / "balanced.toml").read_text()
+    assert 'name = "balanced"' in text
+    evil = tmp_path / "evil.toml"
+    evil.write_text(text.replace('name = "balanced"', 'name = "../../ESCAPE"'))
+    result = invoke("tune", "--evaluate", ROOT / "configs" / "gains" / "paper-balanced.toml",
+                    "--objective", evil, "--samples", 1)
+    assert result.exit_code == 2 and "plain folder name" in result.output
+    assert "name" in result.output
+
+
+def test_gains_out_where_a_folder_is_is_refused_before_any_work(tmp_path):
+    (tmp_path / "adir").mkdir()
+    result = invoke("tune", "--no-verify", "--gains-out", tmp_path / "adir", "--out",
+                    tmp_path / "t", "--force")
+    assert result.exit_code == 2, result.output
+    assert "adir: is a folder" in result.output and not (tmp_path / "t").exists()
+
+
+def test_an_objective_grid_of_one_value_many_times_is_refused(tmp_path):
+    text = (ROOT / "configs" / "objectives" / "balanced.toml").read_text()
+    assert "bandwidth_rad_s = [0.3, 3.0, 12]" in text
+    same = tmp_path / "same.toml"
+    same.write_text(text.replace("bandwidth_rad_s = [0.3, 3.0, 12]",
+                                 "bandwidth_rad_s = [1.0, 1.0, 4]"))
+    with pytest.raises(ConfigError) as error:
+        load_objective(same)
+    assert str(error.value) == (f"{same}: grid.bandwidth_rad_s: 4 points need lo < hi, got "
+                                "lo = hi = 1")

@@ -51,7 +51,8 @@ say_transfer = partial(say, "transfer")
 RADIUS = "p95_radius_after_transient_m"
 """The station-keeping metric: p95 horizontal distance from the set-point after the transient
 [m], the metric the dynamic capability bounds (on the surge row of ``metrics.csv``)."""
-CONDITIONS = ("current_speed_mps", "current_heading_deg", "cv", "noise")
+CONDITIONS = ("current_speed_mps", "current_heading_deg", "cv", "current_correlation_time_s",
+              "noise")
 """The columns of ``metrics.csv`` two cases must share for their samples to be paired."""
 
 

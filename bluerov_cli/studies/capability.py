@@ -64,6 +64,21 @@ def warn_sweep_beyond_capability(sweep: config.Sweep, note=None) -> None:
             note(lines[0])
 
 
+RECORDED_PER_STEP = 6
+"""Signals a dynamic capability run records of each scenario (for its memory estimate)."""
+
+
+def _check_size(case, n_directions: int, *, dynamic: bool, n_speeds: int, batch_size: int,
+                limits: bool) -> None:
+    """:func:`~bluerov_cli.studies.common.check_size` of the dynamic stage: every direction ×
+    speed × sample of ``case``, ``batch_size`` of them recorded at a time."""
+    if dynamic:
+        n_scenarios = n_directions * n_speeds * case.samples
+        check_size(case.path, scenarios=n_scenarios, steps=round(case.duration_s / case.dt_s),
+                   limits=limits, recorded_values=min(n_scenarios, batch_size) * RECORDED_PER_STEP
+                   * (case.duration_s / case.record_interval_s + 1))
+
+
 @dataclass(frozen=True)
 class CapabilityStudy:
     """Static and dynamic capability of a case's vehicle, per current direction.
@@ -117,6 +132,9 @@ class CapabilityStudy:
         if n < 1 or abs(n * direction_step_deg - 360.0) > 1e-9:
             raise ConfigError(None, "--direction-step", f"must divide 360 deg, got "
                               f"{direction_step_deg:g}")
+        settings = {name: options.get(name, getattr(cls, name))
+                    for name in ("dynamic", "n_speeds", "batch_size", "limits")}
+        _check_size(case, n, **settings)  # before any work, the list of directions too
         return cls(case, tuple(k * direction_step_deg for k in range(n)), **options)
 
     def default_folder(self) -> Path:
@@ -133,6 +151,8 @@ class CapabilityStudy:
         """The static curves, then the dynamic batch (a stage counted in scenarios)."""
         started = time.perf_counter()
         case, directions = self.case, np.asarray(self.directions_deg)
+        _check_size(case, len(directions), dynamic=self.dynamic, n_speeds=self.n_speeds,
+                    batch_size=self.batch_size, limits=self.limits)
         polar = pd.DataFrame({"direction_deg": directions,
                               "static_applied_mps": capability.static_curve(
                                   case.vehicle, directions, "applied"),
@@ -147,10 +167,6 @@ class CapabilityStudy:
             scenarios = capability.dynamic_scenarios(case.scenarios(run_gains(case))[0],
                                                      directions, speeds, case.samples)
             check_step(scenarios[:1], source=step_source(case))
-            check_size(case.path, scenarios=len(scenarios),
-                       steps=round(case.duration_s / case.dt_s), limits=self.limits,
-                       recorded_values=min(len(scenarios), self.batch_size) * 6
-                       * (case.duration_s / case.record_interval_s + 1))
             with stage(progress, f"{case.name}: {len(scenarios)} scenarios", "scenarios"
                        ) as update:
                 errors = capability.station_errors(scenarios, batch_size=self.batch_size,

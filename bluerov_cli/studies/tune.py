@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from bluerov_cli import config, results, selection, tables, tuning
+from bluerov_cli.config_schema import MAX_SAMPLES
 from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.errors import ConfigError
 from bluerov_cli.metrics import loop_margins
@@ -118,6 +119,9 @@ class TuneStudy:
         and ``allow_miss``.
         """
         check_linearisation(linearisation)
+        samples = selection_options.get("samples", cls.samples)
+        if samples > MAX_SAMPLES:  # as a case's samples are bounded
+            raise ConfigError(None, "--samples", f"must be at most {MAX_SAMPLES}, got {samples}")
         statistic = selection_options.get("statistic", "p95")
         if statistic not in selection.STATISTICS:
             raise ConfigError(None, "--statistic", f"must be one of "
