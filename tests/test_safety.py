@@ -572,7 +572,8 @@ def test_byte_order_mark_is_named(tmp_path):
 def test_size_limits_are_checked_before_any_work(tmp_path, sweep_file):
     result = run_short(tmp_path / "r", "--samples", 10**6)
     assert result.exit_code == 2 and "--no-limits" in result.output
-    grid = sweep_file.read_text() + "[grid]\ncv = [" + ", ".join(["0.1"] * 1000) + "]\n"
+    grid = sweep_file.read_text() + "[grid]\ncv = [" + ", ".join(
+        f"{k / 10_000:g}" for k in range(1000)) + "]\n"  # 1,000 points (each once)
     sweep_file.write_text(grid.replace("samples = 2", "samples = 100000"))
     result = invoke("sweep", sweep_file, "--out", tmp_path / "s")
     assert result.exit_code == 2 and "--no-limits" in result.output
