@@ -341,22 +341,33 @@ def run_chunks(items, work, *, batch_size=1024, workers=1, client=None, resume=F
         raise ResultsExistError(f"{work}: another bluerov sweep is running there")
     try:
         if resume and state_path.is_file():
-            previous = tomllib.loads(state_path.read_text())
+            try:
+                previous = tomllib.loads(state_path.read_text(encoding="utf-8"))
+            except (UnicodeDecodeError, tomllib.TOMLDecodeError):
+                raise ConfigError(state_path, None, "not a sweep's state (unreadable); resume "
+                                  "cannot continue from it: give --force to start again"
+                                  ) from None
             if previous.get("fingerprint") == digest and \
                     previous.get("batch_size") != batch_size:
                 raise ConfigError(None, "--batch-size", f"the interrupted sweep in {work} ran "
                                   f"chunks of {previous.get('batch_size')} scenarios; resume "
                                   f"with --batch-size {previous.get('batch_size')}, or --force")
-            if any(previous.get(key) != value for key, value in state.items()):
-                raise SimulationError(
-                    f"{work}: the interrupted sweep had other scenarios or other chunks "
-                    "(--batch-size); resume with the same ones, or --force")
+            differ = [key for key, value in state.items() if previous.get(key) != value]
+            if differ:
+                what = ("other random streams" if "streams" in differ else
+                        "other scenarios (other inputs)" if {"fingerprint", "n_scenarios"} &
+                        set(differ) else "other chunks (cut another way)")
+                raise ConfigError(None, "--resume", f"the interrupted sweep in {work} had "
+                                  f"{what}; resume with the same inputs and --batch-size, or "
+                                  "give --force to start again")
         else:
             _remove_work_files(work)
         chunks_dir.mkdir(exist_ok=True)
         try:
             return _run_locked(items, work, ranges, state, workers=workers, client=client,
                                progress=progress)
+        except ConfigError:  # a stored chunk that is not the sweep's: named as it is
+            raise
         except Exception as exc:
             finished = finished_chunks(work)
             if finished:
@@ -436,7 +447,9 @@ def _run_locked(items, work, ranges, state, *, workers, client, progress) -> Chu
 
     series_files = [chunk_name(i, "timeseries") for i in range(len(ranges))
                     if chunk_name(i, "timeseries").is_file()]
-    return ChunkRun(metrics_csv=_join([chunk_name(i, "metrics") for i in range(len(ranges))]),
+    metrics_rows = [(end - start) * len(AXES) for start, end in ranges]
+    return ChunkRun(metrics_csv=_join([chunk_name(i, "metrics") for i in range(len(ranges))],
+                                      metrics_rows),
                     timeseries_csv=_join(series_files) if series_files else None,
                     n_chunks=len(ranges), resumed_chunks=resumed,
                     chunks_wall_time_s=chunks_wall_time_s)
@@ -508,12 +521,22 @@ def _warm_up(item: SweepItem) -> None:
     linear_columns(item, {})
 
 
-def _join(paths) -> str:
-    """Concatenate CSV files that share a header."""
+def _join(paths, rows=None) -> str:
+    """Concatenate CSV files that share a header (``rows``: how many lines each holds below
+    it), refusing one that does not, whole lines or not (a chunk cut short or edited: named,
+    to be deleted and run again by a resume)."""
     parts = []
     for k, path in enumerate(paths):
-        text = path.read_text()
-        parts.append(text if k == 0 else text.split("\n", 1)[1])
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            text = ""
+        header, _, body = text.partition("\n")
+        whole = text.endswith("\n") and (k == 0 or header == parts[0].partition("\n")[0])
+        if not whole or (rows is not None and body.count("\n") != rows[k]):
+            raise ConfigError(path, None, "not the chunk this sweep stored (cut short or "
+                              "edited); delete it and resume to run it again")
+        parts.append(text if k == 0 else body)
     return "".join(parts)
 
 

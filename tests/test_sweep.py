@@ -18,6 +18,8 @@ from typer.testing import CliRunner
 
 from bluerov_cli.cli import app
 from bluerov_cli.config import load_case, load_gains
+from bluerov_cli.config import load_sweep as load_sweep_file
+from bluerov_cli.errors import ConfigError
 from bluerov_cli.tuning import achieved_targets, case_plants
 
 runner = CliRunner()
@@ -407,7 +409,7 @@ def test_resume_refuses_chunks_cut_another_way(configs, tmp_path):
     scenarios and --batch-size, cut differently) must not be resumed into duplicate rows."""
     from bluerov_cli.config import dump_toml, load_sweep
     from bluerov_cli.studies.sweep import SweepStudy
-    from bluerov_cli.sweep import fingerprint
+    from bluerov_cli.sweep import STREAM_VERSION, fingerprint
 
     sweep = small_sweep(configs)  # 24 scenarios: chunks of 5 start at 0, 4, 9, 14, 19
     spec = load_sweep(sweep)
@@ -416,11 +418,37 @@ def test_resume_refuses_chunks_cut_another_way(configs, tmp_path):
     (partial / "chunks").mkdir(parents=True)
     (partial / "sweep-state.toml").write_text(dump_toml({
         "fingerprint": fingerprint(items), "batch_size": 5, "n_scenarios": len(items),
-        "chunk_starts": [0, 5, 10, 15, 20]}))
+        "chunk_starts": [0, 5, 10, 15, 20], "streams": STREAM_VERSION}))
     result = invoke("sweep", sweep, "--out", tmp_path / "run", "--batch-size", 5, "--resume")
-    assert result.exit_code != 0
-    assert "other chunks" in result.output
+    assert result.exit_code == 2
+    assert "--resume: the interrupted sweep" in result.output and "other chunks" in result.output
     assert not (tmp_path / "run").exists()
+    (partial / "sweep-state.toml").write_text("junk = [\n")
+    result = invoke("sweep", sweep, "--out", tmp_path / "run", "--batch-size", 5, "--resume")
+    assert result.exit_code == 2
+    assert "sweep-state.toml: not a sweep's state" in result.output.replace("\n", "")
+    assert "Traceback" not in result.output and not (tmp_path / "run").exists()
+
+
+def test_resume_refuses_a_chunk_cut_short_and_runs_it_again_once_deleted(configs, tmp_path):
+    """A stored chunk that is not what the sweep wrote (a line cut, a row missing) is named
+    when the chunks are joined; deleted, the resume runs it again, to the same metrics."""
+    from bluerov_cli.studies.sweep import SweepStudy
+    from bluerov_cli.sweep import run_chunks
+
+    sweep = small_sweep(configs, duration=2.0)
+    items = SweepStudy(load_sweep_file(sweep), tmp_path / "run").items()
+    work = tmp_path / "run.partial"
+    whole = run_chunks(items, work, batch_size=7).metrics_csv
+    chunk = work / "chunks" / "metrics-000001.csv"
+    text = chunk.read_text()
+    for damaged in (text[:-20], text[:text.rindex("\n", 0, -1) + 1]):  # a line cut, a row gone
+        chunk.write_text(damaged)
+        with pytest.raises(ConfigError, match="metrics-000001.csv: not the chunk this sweep "
+                                              "stored"):
+            run_chunks(items, work, batch_size=7, resume=True)
+    chunk.unlink()
+    assert run_chunks(items, work, batch_size=7, resume=True).metrics_csv == whole
 
 
 def test_a_grid_of_gains_files_runs_each_and_the_result_saves_what_it_loads(configs, tmp_path,

@@ -349,3 +349,18 @@ def test_an_objective_grid_of_one_value_many_times_is_refused(tmp_path):
         load_objective(same)
     assert str(error.value) == (f"{same}: grid.bandwidth_rad_s: 4 points need lo < hi, got "
                                 "lo = hi = 1")
+
+
+@pytest.mark.parametrize("options, message", [
+    (("--no-verify", "--refine"), "--refine: refines the nonlinear selection of a tuning: not "
+                                  "with --no-verify"),
+    (("--evaluate", ROOT / "configs" / "gains" / "paper-balanced.toml", "--refine"),
+     "--refine: refines the nonlinear selection of a tuning: not with --evaluate"),
+    (("--robust", ROOT / "configs" / "sweeps" / "paper.toml", "--samples", 4),
+     "--samples: at least the 9 conditions of --robust")])
+def test_options_that_contradict_each_other_are_refused_before_any_work(tmp_path, options,
+                                                                        message):
+    result = invoke("tune", *options, "--out", tmp_path / "t")
+    assert result.exit_code == 2, result.output
+    assert message in result.output.replace("\n", "")
+    assert not (tmp_path / "t").exists()

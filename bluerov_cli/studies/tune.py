@@ -137,6 +137,8 @@ class TuneStudy:
         objective_path = config.resolve_objective(objective)
         goal, design = config.load_objective(objective_path)
         envelope = envelope_cases(config.load_sweep(robust)) if robust is not None else ()
+        _check_options(samples=samples, envelope=envelope, evaluate=evaluate is not None,
+                       verify=verify, refine=selection_options.get("refine", False))
         return cls(case, goal, objective_path, design, linearisation, gains, verify,
                    envelope=envelope, refinement=config.load_refinement(objective_path),
                    **selection_options)
@@ -296,6 +298,20 @@ class TuneStudy:
                          "nonlinear_misses": "; ".join(r.violations),
                          "chosen": r is refined[r.axis]})
         return _Choice(gains, chosen, refined, starts, rows, tuple(passes))
+
+
+def _check_options(*, samples: int, envelope: tuple, evaluate: bool, verify: bool,
+                   refine: bool) -> None:
+    """Refuse options that contradict each other, before any work: ``--refine`` refines the
+    nonlinear selection of a tuning (nothing without it, nor of given gains), and ``--robust``
+    cycles the samples through its conditions (fewer samples would leave some out)."""
+    if refine and (evaluate or not verify):
+        raise ConfigError(None, "--refine", "refines the nonlinear selection of a tuning: not "
+                          f"with {'--evaluate' if evaluate else '--no-verify'}")
+    if envelope and samples < len(envelope):
+        raise ConfigError(None, "--samples", f"at least the {len(envelope)} conditions of "
+                          f"--robust (sample s runs condition s mod {len(envelope)}), got "
+                          f"{samples}")
 
 
 def envelope_cases(sweep: config.Sweep) -> tuple:
