@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import warnings
 from concurrent.futures import Future
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -20,11 +21,20 @@ def draw_figures(folder: Path, function: str, arguments: dict):
     """
     from bluerov_cli import plots
 
-    with warnings.catch_warnings():
-        # A diverged scenario's record is NaN from its divergence on: its figures draw the
-        # rest, and NumPy's note that a median over NaN alone is NaN is no news to the user.
-        warnings.filterwarnings("ignore", "All-NaN (slice|axis) encountered", RuntimeWarning)
+    with quiet_drawing():
         return getattr(plots, function)(folder, **arguments)
+
+
+@contextmanager
+def quiet_drawing():
+    """Drawing without the libraries' notes that are no news to the user: a diverged
+    scenario's record is NaN from its divergence on, and its figures draw the rest (NumPy: a
+    median over NaN alone is NaN); a panel whose curves are all unlabelled has no legend
+    (matplotlib)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "All-NaN (slice|axis) encountered", RuntimeWarning)
+        warnings.filterwarnings("ignore", "No artists with labels found", UserWarning)
+        yield
 
 
 def call_now(function, *args) -> Future:

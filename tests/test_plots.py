@@ -449,3 +449,24 @@ def test_a_diverged_run_s_figures_draw_without_warnings(tmp_path):
                                      {"result": result, "title": "diverged"})
     assert [str(w.message) for w in caught] == []
     assert sorted(p.name for p in paths) == ["positions.png", "thrust.png", "track.png"]
+
+
+def test_quiet_drawing_keeps_only_the_notes_that_are_no_news():
+    """An unlabelled panel's empty legend warns outside quiet_drawing, not in it; any other
+    warning still shows."""
+    import warnings
+
+    from bluerov_cli.drawing import quiet_drawing
+
+    fig, ax = plt.subplots()
+    ax.plot([0.0, 1.0])
+    with warnings.catch_warnings(record=True) as outside:
+        warnings.simplefilter("always")
+        ax.legend()
+        with quiet_drawing():
+            ax.legend()
+            np.nanmedian(np.full((2, 2), np.nan), axis=1)
+            warnings.warn("something else", UserWarning)
+    plt.close(fig)
+    assert [str(w.message) for w in outside][0].startswith("No artists with labels found")
+    assert [str(w.message) for w in outside][1:] == ["something else"]

@@ -222,6 +222,22 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, setup, mes
     assert not list(tmp_path.glob(".report*"))
 
 
+@pytest.mark.parametrize("table, message", [
+    ("HEADER", "not the table bluerov wrote: no rows"),
+    ("a,b\n1,2\n", "not the table bluerov wrote: no column case, objective, axis, sample, "
+                    "status")])
+def test_a_sweep_s_metrics_emptied_or_replaced_are_one_line(sweep_dir, tmp_path, table,
+                                                            message):
+    copy = tmp_path / "sweep"
+    shutil.copytree(sweep_dir, copy)
+    header = (copy / "metrics.csv").read_text().split("\n", 1)[0] + "\n"
+    (copy / "metrics.csv").write_text(header if table == "HEADER" else table)
+    result = invoke("report", copy, "--out", tmp_path / "report")
+    assert result.exit_code == 2, result.output
+    assert result.output.replace("\n", "") == f"error: {copy / 'metrics.csv'}: {message}"
+    assert not (tmp_path / "report").exists()
+
+
 def test_report_folder_cannot_be_an_input(sweep_dir, tmp_path):
     copy = tmp_path / "sweep"
     shutil.copytree(sweep_dir, copy)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bluerov_cli import plots
+from bluerov_cli.drawing import quiet_drawing
 from bluerov_cli.report.findings import Finding
 from bluerov_cli.report.inputs import PRODUCERS
 from bluerov_cli.report.paper import PAPER
@@ -66,9 +67,10 @@ def write_figures(folder: Path, figures, arguments: dict) -> list:
     k, n = arguments.get("share", (0, 1))
     costs = [1.0 if figure.source is not None else DRAWN_FIGURE_COST for figure in figures]
     paths = []
-    for index in shares(costs, n)[k]:
-        paths.append(folder / figures[index].name)
-        figures[index].write(paths[-1])
+    with quiet_drawing():
+        for index in shares(costs, n)[k]:
+            paths.append(folder / figures[index].name)
+            figures[index].write(paths[-1])
     return paths
 
 

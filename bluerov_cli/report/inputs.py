@@ -140,7 +140,7 @@ class SweepData:
 
     @classmethod
     def read(cls, source: ResultsInput) -> SweepData:
-        metrics = _read_csv(source.path / "metrics.csv")
+        metrics = _read_csv(source.path / "metrics.csv", required=SWEEP_COLUMNS)
         gains_path = source.path / "gains.csv"
         gains = _read_csv(gains_path) if gains_path.is_file() else None
         return cls(source, metrics, gains, source.path / "timeseries.csv")
@@ -328,14 +328,25 @@ class SensitivityData:
         return _read_csv(path) if path.is_file() else None
 
 
-def _read_csv(path, **options) -> pd.DataFrame:
+SWEEP_COLUMNS = ("case", "objective", "axis", "sample", "status")
+"""Columns of a sweep's ``metrics.csv`` the report cannot do without."""
+
+
+def _read_csv(path, required=(), **options) -> pd.DataFrame:
     """A CSV table (``options`` go to :func:`pandas.read_csv`); one-line :class:`ConfigError`
-    when it cannot be read."""
+    when it cannot be read, or lacks rows or a ``required`` column."""
     try:
-        return pd.read_csv(path, **options)
+        table = pd.read_csv(path, **options)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise ConfigError(path, None, f"not a readable CSV table ({type(exc).__name__})") \
             from None
+    missing = [column for column in required if column not in table]
+    if missing:
+        raise ConfigError(path, None, f"not the table bluerov wrote: no column "
+                          f"{', '.join(missing)}")
+    if required and table.empty:
+        raise ConfigError(path, None, "not the table bluerov wrote: no rows")
+    return table
 
 
 def _row(table, objective, case, axis):
