@@ -505,11 +505,12 @@ def print_evaluation(result):
 def print_tuning(result, folder, gains_out, *, quiet: bool, started: float) -> None:
     """What ``bluerov tune`` prints after saving: the tables (:func:`print_evaluation`); when
     the gains were withheld, the misses (:func:`print_misses`) and an exit 1; else the last
-    line."""
+    line. ``quiet``: no tables, the line of an exit 1 alone."""
     if not quiet:
         print_evaluation(result)
     if result.withheld:
-        print_misses(result)
+        if not quiet:  # the last line names misses.csv
+            print_misses(result)
         refined = result.manifest["config"]["nonlinear"]["refine"]
         raise fail(f"no design meets the bounds on the {result.nonlinear_label}; see "
                    f"{folder / 'misses.csv'} ("

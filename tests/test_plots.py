@@ -466,7 +466,7 @@ def test_quiet_drawing_keeps_only_the_notes_that_are_no_news():
         with quiet_drawing():
             ax.legend()
             np.nanmedian(np.full((2, 2), np.nan), axis=1)
-            warnings.warn("something else", UserWarning)
+            warnings.warn("something else", UserWarning, stacklevel=1)
     plt.close(fig)
     assert [str(w.message) for w in outside][0].startswith("No artists with labels found")
     assert [str(w.message) for w in outside][1:] == ["something else"]

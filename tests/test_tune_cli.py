@@ -203,6 +203,13 @@ def test_no_design_meeting_the_nonlinear_bounds_exits_1_with_what_was_missed(qui
     assert "missed on the nonlinear model, p95 of 2 samples over 30 s" in result.output
     assert "--allow-miss" in result.output and "Traceback" not in result.output
     assert not gains_file.exists()
+    quiet = invoke("tune", quick_configs / "cases" / "1-30-0.1-fx-lv1.toml", "--objective",
+                   quick_configs / "objectives" / "quick.toml", "--out", tmp_path / "quiet",
+                   "--samples", 2, "--quiet")
+    assert quiet.exit_code == 1
+    lines = [line for line in quiet.output.splitlines() if line.strip()]
+    assert lines[0].startswith("error: no design meets the bounds") and "misses.csv" in \
+        quiet.output and "missed on the nonlinear model" not in quiet.output
     misses = read_csv(tmp_path / "res" / "misses.csv")
     candidates = read_csv(tmp_path / "res" / "nonlinear.csv")
     evaluation = read_csv(tmp_path / "res" / "evaluation.csv").set_index("axis")
