@@ -533,3 +533,18 @@ def test_the_shares_of_a_sweeps_figures_are_the_whole_figures_to_the_byte(config
     for path in whole:
         assert (tmp_path / "halves" / path.name).read_bytes() == path.read_bytes()
         assert (tmp_path / "s" / "plots" / path.name).read_bytes() == path.read_bytes()
+
+
+def test_a_re_tuning_that_fails_names_the_grid_s_current(configs, tmp_path):
+    """At 0.3 m/s the tuned 45-degree case needs more phase lead than a PID gives: the sweep
+    exits 1 in one line that says at which current of the grid."""
+    sweep = configs / "retune.toml"
+    sweep.write_text('name = "retune"\ncases = ["cases/1-45-0.1-tn-lv1.toml"]\n'
+                     'base_case = "cases/1-30-0.1-fx-lv1.toml"\nduration_s = 10.0\n'
+                     '[objectives.balanced]\ngains = "gains/paper-balanced.toml"\n'
+                     '[grid]\nspeed_mps = [0.3, 1.0]\n')
+    result = invoke("sweep", sweep, "--out", tmp_path / "out", "--quiet")
+    assert result.exit_code == 1, result.output
+    assert "re-tuning 1-45-0.1-tn-lv1 surge" in result.output
+    assert "(at a current of 0.3 m/s toward 45 deg" in result.output.replace("\n", " ")
+    assert not (tmp_path / "out").exists()

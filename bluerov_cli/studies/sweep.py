@@ -16,7 +16,7 @@ from bluerov_cli import columns, config, results, tables, tuning
 from bluerov_cli import sweep as chunks
 from bluerov_cli.drawing import call_now, draw_figures
 from bluerov_cli.environment import STREAM_KEY_VERSION
-from bluerov_cli.errors import ConfigError
+from bluerov_cli.errors import ConfigError, InfeasibleDesign
 from bluerov_cli.studies import SCHEDULER_TIMEOUT_S
 from bluerov_cli.studies.capability import warn_sweep_beyond_capability
 from bluerov_cli.studies.common import (
@@ -83,7 +83,13 @@ class GainsResolver:
                    case.current.speed_mps, case.current.heading_deg, case.setpoint[2],
                    case.linearisation, case.vehicle)
             if key not in self._retuned:
-                gains = tuning.retune(case, base, base_case)
+                try:
+                    gains = tuning.retune(case, base, base_case)
+                except InfeasibleDesign as exc:  # say at which of the grid's currents
+                    raise InfeasibleDesign(
+                        f"{exc} (at a current of {case.current.speed_mps:g} m/s toward "
+                        f"{case.current.heading_deg:g} deg, set-point heading "
+                        f"{math.degrees(case.setpoint[2]):g} deg)") from None
                 self._retuned[key] = with_name(
                     gains, name=f"{base.name}-retuned-{case.current.speed_mps:g}-"
                     f"{case.current.heading_deg:g}")
