@@ -25,13 +25,14 @@ LAYERS = {
                  "selection", "statistics", "allocation", "capability",
                  "layout", "engines", "backends", "_kernels", "normals", "_normals_kernels",
                  "__init__"),  # the package's constants (AXES, __version__)
-    "edges": ("config", "config_schema", "results", "tables", "columns", "plots", "drawing",
-              "errors", "shipped", "export", "processes"),
+    "edges": ("config", "config_schema", "config_files", "results", "tables", "columns", "plots",
+              "drawing", "errors", "shipped", "export", "processes"),
 }
 """Which layer each module of the package is in (DESIGN §1)."""
 
-IO_MODULES = LAYERS["interface"] + LAYERS["studies"] + ("config", "config_schema", "results",
-                                                        "tables", "columns", "plots", "drawing")
+IO_MODULES = LAYERS["interface"] + LAYERS["studies"] + ("config", "config_schema", "config_files",
+                                                        "results", "tables", "columns", "plots",
+                                                        "drawing")
 """What the numerics may not import from the package: every layer that reads or writes files,
 draws figures or talks to the user. ``errors`` (exception types only) is allowed: every layer
 raises them."""

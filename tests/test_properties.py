@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 
 from bluerov_cli import AXES
 from bluerov_cli.config import (
-    ANTI_WINDUP,
     CONTROL_MODES,
     LINEARISATIONS,
     MAX_CV,
@@ -24,7 +23,7 @@ from bluerov_cli.config import (
 )
 from bluerov_cli.dynamics import wrap_angle
 from bluerov_cli.environment import NOISE_LEVELS
-from bluerov_cli.pid import PIDGains
+from bluerov_cli.pid import ANTI_WINDUP, PIDGains
 
 EPS = np.finfo(float).eps
 
@@ -134,7 +133,7 @@ def vehicle_files(draw):
 def gains_files(draw):
     """Gains documents: any finite kp, ki, kd, a positive n, optional design targets and
     provenance."""
-    document = {"name": draw(texts)}
+    document = {"name": draw(names)}  # a gains set names figures and folders
     for axis in AXES:
         table = {"kp": draw(finite), "ki": draw(finite), "kd": draw(finite), "n": draw(positive)}
         for target in ("bandwidth_rad_s", "phase_margin_deg"):
