@@ -343,7 +343,7 @@ def validate(
     Example: **bluerov validate configs/cases/1-30-0.1-fx-lv1.toml configs/gains/rapid.toml**
 
     A case is checked as a run checks it before any work: its files, and its step against
-    the fastest filter of its gains and vehicle.
+    the fastest filter of its gains and vehicle (a tuned case's, of the gains it starts from).
     """
     from bluerov_cli import config
     from bluerov_cli.studies.common import check_step, step_source
@@ -353,7 +353,8 @@ def validate(
         try:
             kind, loaded = config.load_any(path)
             if kind == "case":
-                check_step(loaded.scenarios()[:1], source=step_source(loaded))
+                check_step(loaded.with_overrides(samples=1).scenarios(),
+                           source=step_source(loaded))
         except (BluerovError, OSError, ValueError) as exc:
             error_line(exc)
             bad += 1

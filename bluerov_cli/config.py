@@ -241,7 +241,7 @@ def load_gains(path) -> GainSet:
         provenance = {**provenance, "targets": targets}
     return GainSet(*(PIDGains(kp=t.kp, ki=t.ki, kd=t.kd, n=t.n, b=t.b, c=t.c, kb=t.kb)
                      for t in tables),
-                   name=_given_or_stem(path, doc.name),
+                   name=_name(path, doc.name),
                    provenance=provenance)
 
 
@@ -437,8 +437,9 @@ def load_objective(path):
     doc = _validated(ObjectiveFile, read_toml(path), path)
     grid, design = doc.grid, doc.design
     bandwidth, phase = grid.bandwidth_rad_s, grid.phase_margin_deg
+    name = _name(path, doc.name)
     try:
-        objective = Objective(name=_given_or_stem(path, doc.name), select=doc.select,
+        objective = Objective(name=name, select=doc.select,
                               bandwidth_grid=(bandwidth[0], bandwidth[1], int(bandwidth[2])),
                               phase_margin_grid=(phase[0], phase[1], int(phase[2])),
                               **doc.bounds.model_dump())
@@ -588,22 +589,27 @@ def load_sweep(path) -> Sweep:
     grid = {}
     for key in data.get("grid", {}):  # in the file's order: it orders the cartesian product
         values = getattr(doc.grid, key)
-        repeated = [value for k, value in enumerate(values) if value in values[:k]]
-        if repeated:  # a point twice would be its samples twice, as if more were drawn
-            raise ConfigError(path, f"grid.{key}", f"values must differ, got {repeated[0]!r} "
-                              "more than once")
         if key == "gains":
             values = [_file_path(path, "grid.gains", value) for value in values]
-            named: dict[str, Path] = {}
-            for gains_path in values:  # a gains set is known by its name in the tables
-                other = named.setdefault(load_gains(gains_path).name, gains_path)
-                if other != gains_path:
-                    raise ConfigError(path, "grid.gains", f"{other} and {gains_path} have one "
-                                      f"name, {load_gains(gains_path).name!r}: name them apart")
+        _check_distinct(path, f"grid.{key}", values)
+        if key == "gains":  # a gains set is known by its name in the tables
+            _check_distinct(path, "grid.gains", [load_gains(p).name for p in values],
+                            what="the names of its gains files")
         grid[key] = tuple(values)
     return Sweep(name=name, description=doc.description, path=path, cases=cases,
                  objectives=tuple(objectives), base_case=base_case, samples=doc.samples,
                  seed=doc.seed, grid=grid, timeseries=doc.timeseries, duration_s=doc.duration_s)
+
+
+def _check_distinct(path, key: str, values, *, what: str = "values") -> None:
+    """Refuse a value given twice in ``values`` (a grid's: a point twice would be its samples
+    twice, counted as more samples of one condition; paths compare resolved)."""
+    seen = set()
+    for value in values:
+        if value in seen:
+            shown = repr(str(value) if isinstance(value, Path) else value)
+            raise ConfigError(path, key, f"{what} must differ, got {shown} more than once")
+        seen.add(value)
 
 
 # ----------------------------------------------------------------------------------------------

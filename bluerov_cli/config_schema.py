@@ -119,8 +119,9 @@ def one_message(message: str) -> WrapValidator:
 
 
 MAX_NAME_LENGTH = 100
-"""Most characters of a run name: the results folder's name adds the options given to it, and
-a file system's names end at 255 bytes."""
+"""Most characters of a run name: the results folder's and the figures' names add the options
+and other names to it, and a file system's names end at 255 bytes (a character of UTF-8 takes
+up to four)."""
 
 
 def plain_name(value: str) -> str:

@@ -13,7 +13,9 @@ The files written here are the chunks' own; configuration files are read, and ga
 
 from __future__ import annotations
 
+import csv
 import hashlib
+import io
 import math
 import os
 import queue
@@ -29,6 +31,7 @@ from dataclasses import dataclass, replace
 from functools import partial
 from itertools import product
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 import pandas as pd
@@ -410,6 +413,9 @@ def _run_locked(items, work, ranges, state, *, workers, client, progress) -> Chu
         return chunks_dir / f"{kind}-{i:0{CHUNK_DIGITS}d}.csv"
 
     todo = [i for i in range(len(ranges)) if not chunk_name(i, "metrics").is_file()]
+    metrics_rows = [(end - start) * len(AXES) for start, end in ranges]
+    for i in set(range(len(ranges))) - set(todo):  # the stored chunks, before any work
+        _chunk_text(chunk_name(i, "metrics"), metrics_rows[i])
     resumed = len(ranges) - len(todo)
     done_scenarios = sum(ranges[i][1] - ranges[i][0] for i in range(len(ranges)) if i not in todo)
     running: dict = {}  # chunk -> its scenarios done so far, while it runs
@@ -447,7 +453,6 @@ def _run_locked(items, work, ranges, state, *, workers, client, progress) -> Chu
 
     series_files = [chunk_name(i, "timeseries") for i in range(len(ranges))
                     if chunk_name(i, "timeseries").is_file()]
-    metrics_rows = [(end - start) * len(AXES) for start, end in ranges]
     return ChunkRun(metrics_csv=_join([chunk_name(i, "metrics") for i in range(len(ranges))],
                                       metrics_rows),
                     timeseries_csv=_join(series_files) if series_files else None,
@@ -522,22 +527,47 @@ def _warm_up(item: SweepItem) -> None:
 
 
 def _join(paths, rows=None) -> str:
-    """Concatenate CSV files that share a header (``rows``: how many lines each holds below
-    it), refusing one that does not, whole lines or not (a chunk cut short or edited: named,
-    to be deleted and run again by a resume)."""
-    parts = []
-    for k, path in enumerate(paths):
-        try:
-            text = path.read_text(encoding="utf-8")
-        except UnicodeDecodeError:
-            text = ""
-        header, _, body = text.partition("\n")
-        whole = text.endswith("\n") and (k == 0 or header == parts[0].partition("\n")[0])
-        if not whole or (rows is not None and body.count("\n") != rows[k]):
-            raise ConfigError(path, None, "not the chunk this sweep stored (cut short or "
-                              "edited); delete it and resume to run it again")
-        parts.append(text if k == 0 else body)
-    return "".join(parts)
+    """Concatenate the CSV files of chunks (``rows``: how many lines each holds below its
+    header), refusing one that is not whole (:func:`_chunk_text`). Chunks whose scenarios
+    differ in their columns (the time series of vehicles with and without thrusters, each
+    thruster's thrust) are joined on all the columns, in the order they first come, a column a
+    chunk lacks left empty: as one chunk of all the scenarios has them."""
+    texts = [_chunk_text(path, None if rows is None else rows[k]) for k, path in enumerate(paths)]
+    headers = [text.partition("\n")[0] for text in texts]
+    if len(set(headers)) <= 1:
+        return "".join(text if k == 0 else text.partition("\n")[2]
+                       for k, text in enumerate(texts))
+    names = list(dict.fromkeys(name for header in headers for name in header.split(",")))
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(names)
+    for text in texts:
+        reader = csv.reader(io.StringIO(text))
+        where = {name: k for k, name in enumerate(next(reader))}
+        for row in reader:
+            writer.writerow([row[where[name]] if name in where else "" for name in names])
+    return out.getvalue()
+
+
+def _chunk_text(path: Path, rows: int | None) -> str:
+    """The text of a stored chunk, refused unless it is whole: UTF-8, every line ended, and
+    ``rows`` lines below its header (when given)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        _refuse_chunk(path)
+    if not text.endswith("\n") or (rows is not None and text.count("\n") - 1 != rows):
+        _refuse_chunk(path)
+    return text
+
+
+def _refuse_chunk(path: Path) -> NoReturn:
+    """A stored chunk that is not what the sweep wrote: named, with what to delete so that a
+    resume runs it again (a chunk is done when its metrics are stored)."""
+    metrics = path.with_name(path.name.replace("timeseries-", "metrics-"))
+    also = f" and {metrics.name}" if metrics != path else ""
+    raise ConfigError(path, None, f"not the chunk this sweep stored (cut short or edited); "
+                      f"delete it{also} and resume to run it again")
 
 
 def available_cpus() -> int:

@@ -229,16 +229,24 @@ def test_a_bound_that_is_not_positive_is_refused_against_its_option(tmp_path, op
 
 
 def test_a_fine_direction_step_is_refused_by_the_size_limits_before_any_work(tmp_path):
-    """36,000 directions × 20 speeds × 8 samples of 120 s pass the limit of scenario-steps:
-    refused in one line before the directions are listed or the static curves drawn (the
-    run itself checks too, for a study made in Python)."""
+    """3,600 directions × 20 speeds × 16 samples of 120 s pass the limit of scenario-steps:
+    refused in one line, against the options, before the directions are listed or the static
+    curves drawn (the run itself checks too, for a study made in Python); more than 3,600
+    directions are refused with or without the dynamic stage."""
     out = tmp_path / "cap"
     result = CliRunner().invoke(app, ["capability", str(ROOT / "configs" / "vehicles" /
                                                         "bluerov2-paper.toml"),
-                                      "--direction-step", "0.01", "--out", str(out)])
+                                      "--direction-step", "0.1", "--samples", "16",
+                                      "--out", str(out)])
     assert result.exit_code == 2, result.output
-    assert "5,760,000 scenarios × 12,000 steps" in result.output.replace("\n", "")
+    assert "error: --direction-step, --samples, --duration: needs 1,152,000 scenarios × 12,000 " \
+        "steps" in result.output.replace("\n", "")
     assert "--no-limits" in result.output and not out.exists()
-    study = CapabilityStudy.from_files(DEFAULT_CASE, direction_step_deg=90.0)
+    study = CapabilityStudy.from_files(DEFAULT_CASE, direction_step_deg=90.0, samples=16)
     with pytest.raises(config.ConfigError, match="scenarios × 12,000 steps"):
-        replace(study, directions_deg=tuple(np.arange(36000) * 0.01)).run()
+        replace(study, directions_deg=tuple(np.arange(3600) * 0.1)).run()
+    for dynamic in ((), ("--no-dynamic",)):  # a list of 3.6e9 directions, neither
+        result = CliRunner().invoke(app, ["capability", str(DEFAULT_CASE), *dynamic,
+                                          "--direction-step", "1e-7", "--out", str(out)])
+        assert result.exit_code == 2, result.output
+        assert "--direction-step: at most 3600 directions" in result.output

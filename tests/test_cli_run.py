@@ -252,9 +252,11 @@ def test_a_case_name_that_cannot_name_a_folder_is_refused(tmp_path, name, why):
     assert 'name = "1-30-0.1-fx-lv1"' in text
     case.write_text(text.replace('name = "1-30-0.1-fx-lv1"', f'name = "{name}"'.replace(
         "\t", "\\t")))
-    for command in (("validate", case), ("run", case, "--quiet")):
+    for command in (("validate", case), ("run", case, "--quiet", "--out", tmp_path / "out")):
         result = invoke(*command)
-        assert result.exit_code == 2 and why in result.output and "name" in result.output
+        assert result.exit_code == 2
+        assert f"{case}: name: " in result.output.replace("\n", "") and why in result.output
+    assert not (tmp_path / "out").exists()
 
 
 def test_run_result_saves_what_it_loads(tmp_path):

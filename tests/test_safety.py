@@ -120,6 +120,16 @@ def test_force_never_deletes_a_file_a_marker_names_outside_its_folder(tmp_path, 
     assert results.written_files(out) is None
 
 
+@pytest.mark.parametrize("name", ["./x.csv", "a/../x.csv", "a\\x.csv", "", "a//x.csv", "/x.csv"])
+def test_a_marker_naming_a_path_bluerov_never_writes_is_not_trusted(tmp_path, name):
+    (tmp_path / results.MARKER).write_text(tomli_w.dumps(
+        {"files": [{"path": "metrics.csv", "sha256": "0" * 64}, {"path": name, "sha256": "0"}]}))
+    assert results.written_files(tmp_path) is None
+    (tmp_path / results.MARKER).write_text(tomli_w.dumps(
+        {"files": [{"path": "plots/x.png", "sha256": "0" * 64}]}))
+    assert results.written_files(tmp_path) == {"plots/x.png": "0" * 64}
+
+
 def test_removing_written_files_never_follows_a_link_out_of_the_folder(tmp_path):
     """remove_written deletes a listed file only where it lies inside the folder, not through
     a folder that links elsewhere (the marker's path itself is inside)."""

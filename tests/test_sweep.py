@@ -189,8 +189,18 @@ def test_two_gains_sets_of_one_name_in_a_grid_are_refused(configs, tmp_path):
                      '["gains/paper-balanced.toml", "gains/copy/paper-balanced.toml"]\n')
     result = invoke("sweep", sweep, "--out", tmp_path / "out")
     assert result.exit_code == 2, result.output
-    assert "grid.gains" in result.output and "have one name, 'paper-balanced'" in result.output
+    assert "grid.gains: the names of its gains files must differ, got 'paper-balanced' more " \
+        "than once" in result.output.replace("\n", "")
     assert not (tmp_path / "out").exists()
+
+
+def test_one_gains_file_twice_in_a_grid_is_refused_however_written(configs, tmp_path):
+    sweep = configs / "twice.toml"
+    sweep.write_text('name = "twice"\ncases = ["cases/1-30-0.1-fx-lv1.toml"]\n\n[grid]\ngains = '
+                     '["gains/paper-balanced.toml", "./gains/../gains/paper-balanced.toml"]\n')
+    result = invoke("sweep", sweep, "--out", tmp_path / "out")
+    assert result.exit_code == 2, result.output
+    assert "grid.gains: values must differ" in result.output.replace("\n", "")
 
 
 @pytest.mark.parametrize("grid", [
@@ -548,3 +558,31 @@ def test_a_re_tuning_that_fails_names_the_grid_s_current(configs, tmp_path):
     assert "re-tuning 1-45-0.1-tn-lv1 surge" in result.output
     assert "(at a current of 0.3 m/s toward 45 deg" in result.output.replace("\n", " ")
     assert not (tmp_path / "out").exists()
+
+
+def test_chunks_of_vehicles_with_and_without_thrusters_join_as_one_chunk(configs, tmp_path):
+    """The time series of a vehicle with thrusters has each thruster's thrust, the paper's
+    vehicle none: a sweep of both, chunk by chunk, writes the tables one chunk of all the
+    scenarios writes (the thrusts empty for the paper's vehicle), whatever the chunks."""
+    base = configs / "cases" / "1-30-0.1-fx-lv1.toml"
+    text = base.read_text()
+    assert 'vehicle = "../vehicles/bluerov2-paper.toml"' in text
+    (configs / "cases" / "heavy.toml").write_text(
+        text.replace("bluerov2-paper.toml", "bluerov2-heavy.toml")
+        .replace('name = "1-30-0.1-fx-lv1"', 'name = "heavy"'))
+    sweep = configs / "mixed.toml"
+    sweep.write_text('name = "mixed"\ncases = ["cases/1-30-0.1-fx-lv1.toml", "cases/heavy.toml"]\n'
+                     'samples = 2\nduration_s = 2.0\ntimeseries = "all"\n')
+    outs = []
+    for batch in (1, 3, 100):
+        outs.append(tmp_path / f"b{batch}")
+        result = invoke("sweep", sweep, "--out", outs[-1], "--batch-size", batch, "--quiet")
+        assert result.exit_code == 0, result.output
+    series = pd.read_csv(outs[0] / "timeseries.csv")
+    thrusts = [c for c in series if c.startswith("thrust_")]
+    assert len(thrusts) == 4
+    assert series.loc[series["case"] == "heavy", thrusts].notna().all().all()
+    assert series.loc[series["case"] != "heavy", thrusts].isna().all().all()
+    for out in outs[1:]:
+        for name in ("timeseries.csv", "metrics.csv", "summary.csv"):
+            assert (out / name).read_bytes() == (outs[0] / name).read_bytes(), (out, name)

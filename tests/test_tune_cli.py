@@ -333,9 +333,10 @@ def test_an_objective_name_that_cannot_name_a_folder_is_refused(tmp_path):
     evil = tmp_path / "evil.toml"
     evil.write_text(text.replace('name = "balanced"', 'name = "../../ESCAPE"'))
     result = invoke("tune", "--evaluate", ROOT / "configs" / "gains" / "paper-balanced.toml",
-                    "--objective", evil, "--samples", 1)
-    assert result.exit_code == 2 and "plain folder name" in result.output
-    assert "name" in result.output
+                    "--objective", evil, "--samples", 1, "--out", tmp_path / "t")
+    assert result.exit_code == 2
+    assert f"{evil}: name: must be a plain folder name" in result.output.replace("\n", "")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["evil.toml"]
 
 
 def test_gains_out_where_a_folder_is_is_refused_before_any_work(tmp_path):

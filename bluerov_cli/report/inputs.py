@@ -333,10 +333,11 @@ SWEEP_COLUMNS = ("case", "objective", "axis", "sample", "status")
 
 
 def _read_csv(path, required=(), **options) -> pd.DataFrame:
-    """A CSV table (``options`` go to :func:`pandas.read_csv`); one-line :class:`ConfigError`
-    when it cannot be read, or lacks rows or a ``required`` column."""
+    """A CSV table (``options`` go to :func:`pandas.read_csv`; only empty fields are missing
+    values, so that a name such as ``NA`` stays a name); one-line :class:`ConfigError` when it
+    cannot be read, or lacks rows or a ``required`` column."""
     try:
-        table = pd.read_csv(path, **options)
+        table = pd.read_csv(path, **{"keep_default_na": False, "na_values": [""], **options})
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise ConfigError(path, None, f"not a readable CSV table ({type(exc).__name__})") \
             from None

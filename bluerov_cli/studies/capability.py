@@ -64,6 +64,8 @@ def warn_sweep_beyond_capability(sweep: config.Sweep, note=None) -> None:
             note(lines[0])
 
 
+MAX_DIRECTIONS = 3600
+"""Most directions of a polar (a step of 0.1 deg): the static curves alone take seconds there."""
 RECORDED_PER_STEP = 6
 """Signals a dynamic capability run records of each scenario (for its memory estimate)."""
 
@@ -72,11 +74,19 @@ def _check_size(case, n_directions: int, *, dynamic: bool, n_speeds: int, batch_
                 limits: bool) -> None:
     """:func:`~bluerov_cli.studies.common.check_size` of the dynamic stage: every direction ×
     speed × sample of ``case``, ``batch_size`` of them recorded at a time."""
+    if n_directions > MAX_DIRECTIONS:
+        raise ConfigError(None, "--direction-step", f"at most {MAX_DIRECTIONS} directions (a "
+                          f"step of {360 / MAX_DIRECTIONS:g} deg or more), got {n_directions}")
     if dynamic:
         n_scenarios = n_directions * n_speeds * case.samples
-        check_size(case.path, scenarios=n_scenarios, steps=round(case.duration_s / case.dt_s),
-                   limits=limits, recorded_values=min(n_scenarios, batch_size) * RECORDED_PER_STEP
-                   * (case.duration_s / case.record_interval_s + 1))
+        try:
+            check_size(case.path, scenarios=n_scenarios, limits=limits,
+                       steps=round(case.duration_s / case.dt_s),
+                       recorded_values=min(n_scenarios, batch_size) * RECORDED_PER_STEP
+                       * (case.duration_s / case.record_interval_s + 1))
+        except ConfigError as exc:  # the options' doing, not the case file's
+            raise ConfigError(None, "--direction-step, --samples, --duration", exc.message
+                              ) from None
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,6 @@ import time
 from dataclasses import dataclass, field
 from dataclasses import replace as with_name
 from functools import cached_property
-from io import StringIO
 from pathlib import Path
 
 import pandas as pd
@@ -208,7 +207,7 @@ class SweepStudy:
                 ran = chunks.run_chunks(items, self.work, batch_size=self.batch_size,
                                         workers=self.workers, client=client,
                                         resume=self.resume, progress=update)
-        metrics = pd.read_csv(StringIO(ran.metrics_csv))
+        metrics = tables.read_table_text(ran.metrics_csv)  # a gains set named NA stays NA
         return SweepResult(
             metrics_csv=ran.metrics_csv, timeseries_csv=ran.timeseries_csv,
             summary=chunks.summary_frame(metrics), gains=tables.gains_frame(resolver.used),
@@ -255,7 +254,7 @@ class SweepResult:
     @cached_property
     def metrics(self) -> pd.DataFrame:
         """``metrics.csv`` as a table."""
-        return pd.read_csv(StringIO(self.metrics_csv))
+        return tables.read_table_text(self.metrics_csv)
 
     @property
     def n_scenarios(self) -> int:
