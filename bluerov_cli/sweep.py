@@ -357,9 +357,10 @@ def run_chunks(items, work, *, batch_size=1024, workers=1, client=None, resume=F
                                   f"with --batch-size {previous.get('batch_size')}, or --force")
             differ = [key for key, value in state.items() if previous.get(key) != value]
             if differ:
-                what = ("other random streams" if "streams" in differ else
-                        "other scenarios (other inputs)" if {"fingerprint", "n_scenarios"} &
-                        set(differ) else "other chunks (cut another way)")
+                what = ("other scenarios (other inputs, or another version of bluerov)"
+                        if {"fingerprint", "n_scenarios"} & set(differ) else
+                        "other random streams" if "streams" in differ else
+                        "other chunks (cut another way)")
                 raise ConfigError(None, "--resume", f"the interrupted sweep in {work} had "
                                   f"{what}; resume with the same inputs and --batch-size, or "
                                   "give --force to start again")

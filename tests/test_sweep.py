@@ -586,3 +586,20 @@ def test_chunks_of_vehicles_with_and_without_thrusters_join_as_one_chunk(configs
     for out in outs[1:]:
         for name in ("timeseries.csv", "metrics.csv", "summary.csv"):
             assert (out / name).read_bytes() == (outs[0] / name).read_bytes(), (out, name)
+
+
+def test_a_gains_set_named_na_keeps_its_rows_in_the_summary(configs, tmp_path):
+    """pandas reads NA, None or nan as missing by default: a gains set of that name would
+    leave the summary (a group key missing). It stays a name."""
+    text = (configs / "gains" / "paper-balanced.toml").read_text()
+    assert 'name = "paper-balanced"' in text
+    (configs / "gains" / "NA.toml").write_text(text.replace('name = "paper-balanced"',
+                                                            'name = "NA"'))
+    sweep = configs / "na.toml"
+    sweep.write_text('name = "na"\ncases = ["cases/1-30-0.1-fx-lv1.toml"]\nsamples = 2\n'
+                     'duration_s = 2.0\ntimeseries = "none"\n[grid]\n'
+                     'gains = ["gains/NA.toml", "gains/paper-rapid.toml"]\n')
+    result = invoke("sweep", sweep, "--out", tmp_path / "out", "--quiet")
+    assert result.exit_code == 0, result.output
+    summary = (tmp_path / "out" / "summary.csv").read_text().splitlines()
+    assert len(summary) == 1 + 2 * 3 and sum(",NA," in line for line in summary) == 3
