@@ -149,14 +149,18 @@ def station_errors(scenarios, *, batch_size: int = 1024, progress=None) -> np.nd
 
     The scenarios run in equal chunks of at most ``batch_size`` through
     :func:`~bluerov_cli.simulate.simulate` (the numbers do not depend on the chunks: the streams
-    are keyed by scenario); ``progress(done, total)`` counts scenarios.
+    are keyed by scenario); ``progress(done, total)`` counts scenarios, within a chunk too
+    (fractional, by its steps).
     """
     scenarios = list(scenarios)
     n_chunks = max(1, math.ceil(len(scenarios) / batch_size))
     edges = np.linspace(0, len(scenarios), n_chunks + 1).round().astype(int)
     errors = np.empty(len(scenarios))
     for start, stop in zip(edges[:-1], edges[1:]):
-        run = simulate(scenarios[start:stop], signals=METRIC_SIGNALS)
+        within = None if progress is None else (  # the chunk's steps, as scenarios done
+            lambda steps, n_steps, start=start, stop=stop:
+            progress(start + (stop - start) * steps / n_steps, len(scenarios)))
+        run = simulate(scenarios[start:stop], signals=METRIC_SIGNALS, progress=within)
         radius = run.axis_metrics()["surge"]["p95_radius_after_transient_m"]
         errors[start:stop] = np.where(np.isfinite(run.diverged_at_s), np.inf, radius)
         if progress is not None:

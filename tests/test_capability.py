@@ -250,3 +250,15 @@ def test_a_fine_direction_step_is_refused_by_the_size_limits_before_any_work(tmp
                                           "--direction-step", "1e-7", "--out", str(out)])
         assert result.exit_code == 2, result.output
         assert "--direction-step: at most 3600 directions" in result.output
+
+
+def test_station_errors_report_their_progress_within_a_chunk():
+    """One chunk of four 20 s scenarios: the progress moves while it runs, not only at its end,
+    and ends at every scenario."""
+    case = config.load_case(DEFAULT_CASE).with_overrides(duration_s=20.0, samples=4)
+    reports = []
+    capability.station_errors(case.scenarios(), batch_size=1024,
+                              progress=lambda done, total: reports.append((done, total)))
+    assert reports[-1] == (4, 4)
+    assert any(0 < done < 4 for done, _ in reports), reports
+    assert [done for done, _ in reports] == sorted(done for done, _ in reports)
